@@ -1,0 +1,1 @@
+"""Footwear asset pipeline: parametric shoes merged with the G1 foot, mass/inertia, STL/URDF/MJCF/USD."""

@@ -1,0 +1,1 @@
+"""Vectorized Unitree G1 simulator on Newton (SolverMuJoCo / mujoco_warp)."""

@@ -1,0 +1,14 @@
+"""QuietWalk-Warp: GRF-aware quiet humanoid locomotion on NVIDIA Warp and Newton.
+
+Subpackages:
+    quietwalk_warp.envs      vectorized Unitree G1 simulator (Newton SolverMuJoCo), rsl-rl VecEnv
+    quietwalk_warp.kernels   Warp kernels (PD, contact Jacobian, DLS GRF projection, impact reward)
+    quietwalk_warp.assets    footwear pipeline (trimesh + manifold3d, usd-core)
+    quietwalk_warp.grf       the GRF PINN (KAN, learned M(q), V(q), Coriolis, tau_eff) and datasets
+    quietwalk_warp.rl        PPO training with rsl-rl, curriculum, checkpoints, export
+    quietwalk_warp.acoustics A-weighted footstep-noise proxy (MNL, PNL in dBA)
+    quietwalk_warp.viz       meshcat viewer and HTML recordings
+"""
+
+__version__ = "0.1.0"
+__all__ = ["__version__"]
