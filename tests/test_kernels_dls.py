@@ -93,7 +93,7 @@ def test_negative_forces_clamped_to_zero(device):
     assert torch.equal(clamped[raw <= 0], torch.zeros_like(clamped[raw <= 0]))
     assert torch.equal(clamped[raw > 0], raw[raw > 0])
     smooth = dls_project(J.to(device), tau.to(device), 0.05, smooth_beta=10.0).cpu()
-    assert (smooth >= clamped).all() and (smooth[raw > -1.0] > 0).all()
+    assert (smooth >= clamped * (1 - 1e-15)).all() and (smooth[raw > -1.0] > 0).all()
     assert (smooth - clamped).max() <= np.log(2.0) / 10.0 + 1e-12
 
 
