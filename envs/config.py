@@ -1,0 +1,233 @@
+"""Configuration of the vectorized G1 environment: typed dataclasses, validated eagerly, built by named factories.
+
+Every field documents its unit. ``validate()`` raises ``ValueError`` naming the offending field.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+
+ACTION_MODES = ("delta", "offset")
+
+
+@dataclass
+class CommandConfig:
+    """Velocity commands, resampled during an episode."""
+
+    lin_vel_x: tuple[float, float] = (-0.8, 1.5)  # [m/s] forward
+    lin_vel_y: tuple[float, float] = (-0.5, 0.5)  # [m/s] lateral
+    ang_vel_z: tuple[float, float] = (-1.0, 1.0)  # [rad/s] yaw rate
+    resample_time: tuple[float, float] = (4.0, 8.0)  # [s] time between resamples (uniform)
+    standing_fraction: float = 0.1  # share of commands that are exactly zero
+    fixed: tuple[float, float, float] | None = None  # (vx, vy, wz): every world gets this command (evaluation)
+
+
+@dataclass
+class RewardConfig:
+    """Reward-term weights (per second: the env multiplies each term by weight * dt, as mjlab does).
+
+    A term with weight 0 is not computed. ``impact_alpha`` is the per-world alpha of the QuietWalk impact term
+    r_impact = -alpha (f_L^2 + f_R^2) [1/N^2 per second]; 0 for the baseline policy (D1).
+    """
+
+    weights: dict[str, float] = field(
+        default_factory=lambda: {
+            "track_lin_vel_xy": 2.0,
+            "track_ang_vel_z": 1.0,
+            "upright": 1.0,
+            "lin_vel_z": -2.0,
+            "ang_vel_xy": -0.05,
+            "joint_deviation": -0.5,
+            "energy": -2e-4,
+            "action_rate": -0.05,
+            "joint_acc": -2.5e-7,
+            "joint_limits": -5.0,
+            "feet_air_time": 1.0,
+            "foot_slip": -0.1,
+            "feet_orientation": -1.0,
+            "termination": -100.0,
+            "impact": 1.0,
+        }
+    )
+    tracking_sigma: float = 0.5  # [m/s] and [rad/s]: std of the exp tracking kernels
+    upright_sigma: float = 0.3  # projected-gravity xy norm scale
+    air_time_target: float = 0.4  # [s] swing time the air-time term rewards beyond
+    impact_alpha: float = 0.0  # [1/N^2 per s]
+    soft_joint_limit: float = 0.9  # fraction of the joint range outside which joint_limits penalises
+
+
+@dataclass
+class NoiseConfig:
+    """Uniform observation noise half-widths (0 disables a channel)."""
+
+    enabled: bool = True
+    joint_pos: float = 0.01  # [rad]
+    joint_vel: float = 1.5  # [rad/s]
+    ang_vel: float = 0.2  # [rad/s]
+    gravity: float = 0.05  # [-]
+
+
+@dataclass
+class G1EnvConfig:
+    """The G1 velocity-tracking environment (paper: 500 Hz physics, 50 Hz policy, 6-frame history, Delta-q actions)."""
+
+    num_envs: int = 4
+    device: str = "cpu"
+    seed: int = 0
+    mjcf: str | None = None  # G1 MJCF path; None: $QUIETWALK_G1_MJCF or the data wheel's menagerie g1.xml
+    sim_dt: float = 0.002  # [s] physics step (500 Hz)
+    decimation: int = 10  # physics steps per policy step (policy at 50 Hz)
+    episode_length_s: float = 20.0  # [s]
+    history_length: int = 6  # control frames of proprioception in the policy observation
+    action_mode: str = "delta"  # "delta": q_des = q_cur + scale*clip(a) (paper); "offset": q_des = q0 + scale*clip(a)
+    action_scale: float = 0.25  # per-joint scale = action_scale * effort_limit / Kp  [rad per unit action]
+    action_clip: float = 5.0  # actions clipped to [-clip, clip] before scaling
+    gains: str = "quietwalk"  # PD gain preset (envs.g1_model.GAIN_PRESETS)
+    footwear: tuple[str, ...] = ("barefoot",)  # per-world footwear names, cycled over the worlds
+    surface: tuple[str, ...] = ("flat",)  # per-world surface presets, cycled over the worlds
+    reset_joint_noise: float = 0.1  # [rad] uniform half-width around the default pose at reset
+    reset_yaw: bool = True  # random initial heading
+    termination_height: float = 0.45  # [m] pelvis below this ends the episode (fall)
+    termination_tilt: float = 1.22  # [rad] pelvis tilt beyond this ends the episode (70 deg)
+    contact_threshold: float = 1.0  # [N] per-foot vertical force above which the foot counts as in contact
+    grf_every_substep: bool = True  # read contact forces every substep (max/mean over substeps; brief contacts)
+    use_graph: bool = True  # capture the physics substeps in a graph (CUDA graph, or Warp's CPU graph)
+    solver_iterations: int = 10
+    solver_ls_iterations: int = 20
+    njmax: int = 80  # constraint rows per world
+    nconmax: int = 24  # contacts per world
+    commands: CommandConfig = field(default_factory=CommandConfig)
+    rewards: RewardConfig = field(default_factory=RewardConfig)
+    noise: NoiseConfig = field(default_factory=NoiseConfig)
+
+    @property
+    def control_dt(self) -> float:
+        """[s] policy period."""
+        return self.sim_dt * self.decimation
+
+    @property
+    def max_episode_length(self) -> int:
+        """Policy steps per episode."""
+        return int(math.ceil(self.episode_length_s / self.control_dt))
+
+    def validate(self) -> G1EnvConfig:
+        """Check every field; raise ValueError naming the first bad one. Returns self."""
+        _positive_int(self.num_envs, "num_envs")
+        _positive_int(self.decimation, "decimation")
+        _positive_int(self.history_length, "history_length")
+        _positive_int(self.solver_iterations, "solver_iterations")
+        _positive_int(self.solver_ls_iterations, "solver_ls_iterations")
+        _positive_int(self.njmax, "njmax")
+        _positive_int(self.nconmax, "nconmax")
+        if not isinstance(self.seed, int):
+            raise ValueError(f"seed: expected an int, got {self.seed!r}")
+        for name in ("sim_dt", "episode_length_s", "action_scale", "action_clip", "termination_height",
+                     "termination_tilt", "contact_threshold"):  # fmt: skip
+            _positive_float(getattr(self, name), name)
+        if self.sim_dt > 0.01:
+            raise ValueError(f"sim_dt: {self.sim_dt} s is too coarse for stable G1 contact (use <= 0.01)")
+        if self.decimation % 2 and self.use_graph:
+            raise ValueError("decimation: must be even when use_graph=True (state buffers swap each substep)")
+        if self.action_mode not in ACTION_MODES:
+            raise ValueError(f"action_mode: expected one of {ACTION_MODES}, got {self.action_mode!r}")
+        from .g1_model import GAIN_PRESETS
+
+        if self.gains not in GAIN_PRESETS:
+            raise ValueError(f"gains: unknown preset {self.gains!r}; known: {sorted(GAIN_PRESETS)}")
+        if self.reset_joint_noise < 0:
+            raise ValueError(f"reset_joint_noise: must be >= 0, got {self.reset_joint_noise}")
+        if not self.footwear or not all(isinstance(f, str) for f in self.footwear):
+            raise ValueError(f"footwear: expected a non-empty tuple of names, got {self.footwear!r}")
+        if not self.surface or not all(isinstance(s, str) for s in self.surface):
+            raise ValueError(f"surface: expected a non-empty tuple of names, got {self.surface!r}")
+        c = self.commands
+        for name in ("lin_vel_x", "lin_vel_y", "ang_vel_z", "resample_time"):
+            lo, hi = _pair(getattr(c, name), f"commands.{name}")
+            if name == "resample_time" and lo <= 0:
+                raise ValueError(f"commands.resample_time: must be > 0, got {(lo, hi)}")
+        if not 0.0 <= c.standing_fraction <= 1.0:
+            raise ValueError(f"commands.standing_fraction: must lie in [0, 1], got {c.standing_fraction}")
+        if c.fixed is not None and (len(c.fixed) != 3 or not all(math.isfinite(v) for v in c.fixed)):
+            raise ValueError(f"commands.fixed: expected (vx, vy, wz) finite, got {c.fixed!r}")
+        r = self.rewards
+        from .rewards import REWARD_TERMS
+
+        unknown = set(r.weights) - set(REWARD_TERMS)
+        if unknown:
+            raise ValueError(f"rewards.weights: unknown terms {sorted(unknown)}; known: {sorted(REWARD_TERMS)}")
+        for k, v in r.weights.items():
+            if not math.isfinite(v):
+                raise ValueError(f"rewards.weights[{k!r}]: must be finite, got {v}")
+        for name in ("tracking_sigma", "upright_sigma", "air_time_target"):
+            _positive_float(getattr(r, name), f"rewards.{name}")
+        if r.impact_alpha < 0 or not math.isfinite(r.impact_alpha):
+            raise ValueError(f"rewards.impact_alpha: must be finite and >= 0, got {r.impact_alpha}")
+        n = self.noise
+        for name in ("joint_pos", "joint_vel", "ang_vel", "gravity"):
+            if getattr(n, name) < 0:
+                raise ValueError(f"noise.{name}: must be >= 0, got {getattr(n, name)}")
+        return self
+
+    def to_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_dict(cls, d: dict) -> G1EnvConfig:
+        """Inverse of to_dict (nested dataclasses rebuilt, tuples restored); unknown keys raise ValueError."""
+        d = dict(d)
+        sub = {"commands": CommandConfig, "rewards": RewardConfig, "noise": NoiseConfig}
+        known = {f.name for f in dataclasses.fields(cls)}
+        unknown = set(d) - known
+        if unknown:
+            raise ValueError(f"env config: unknown fields {sorted(unknown)}")
+        for k, typ in sub.items():
+            if k in d and isinstance(d[k], dict):
+                d[k] = _dataclass_from_dict(typ, d[k], k)
+        for k in ("footwear", "surface"):
+            if k in d and isinstance(d[k], list):
+                d[k] = tuple(d[k])
+        return cls(**d)
+
+
+def _dataclass_from_dict(typ, d: dict, prefix: str):
+    known = {f.name for f in dataclasses.fields(typ)}
+    unknown = set(d) - known
+    if unknown:
+        raise ValueError(f"{prefix}: unknown fields {sorted(unknown)}")
+    d = {k: tuple(v) if isinstance(v, list) else v for k, v in d.items()}
+    return typ(**d)
+
+
+def _positive_int(v, name: str) -> None:
+    if not isinstance(v, int) or isinstance(v, bool) or v <= 0:
+        raise ValueError(f"{name}: expected a positive int, got {v!r}")
+
+
+def _positive_float(v, name: str) -> None:
+    if not isinstance(v, (int, float)) or isinstance(v, bool) or not math.isfinite(v) or v <= 0:
+        raise ValueError(f"{name}: expected a positive finite number, got {v!r}")
+
+
+def _pair(v, name: str) -> tuple[float, float]:
+    if not isinstance(v, (tuple, list)) or len(v) != 2 or not all(math.isfinite(x) for x in v) or v[0] > v[1]:
+        raise ValueError(f"{name}: expected (low, high) with low <= high, got {v!r}")
+    return float(v[0]), float(v[1])
+
+
+# ----------------------------------------------------------------------------------------------- task factories
+def g1_flat(num_envs: int = 4096, device: str = "cuda:0", **overrides) -> G1EnvConfig:
+    """Flat ground, barefoot: the D1 baseline task."""
+    return dataclasses.replace(G1EnvConfig(num_envs=num_envs, device=device), **overrides)
+
+
+def g1_stand(num_envs: int = 4, device: str = "cpu", **overrides) -> G1EnvConfig:
+    """Zero commands, no observation noise, offset actions: a zero action holds the default pose (tests, demo)."""
+    cfg = G1EnvConfig(num_envs=num_envs, device=device, action_mode="offset", reset_joint_noise=0.0, reset_yaw=False)
+    cfg.commands.fixed = (0.0, 0.0, 0.0)
+    cfg.noise.enabled = False
+    return dataclasses.replace(cfg, **overrides)
+
+
+TASKS = {"g1-flat": g1_flat, "g1-stand": g1_stand}

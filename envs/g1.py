@@ -1,0 +1,316 @@
+"""The vectorized G1 velocity-tracking environment: N worlds on Newton, an rsl-rl ``VecEnv``.
+
+Per policy step (50 Hz): actions -> PD targets (torch, in place on Warp memory) -> one captured graph of 10 physics
+substeps (explicit PD kernel, SolverMuJoCo step, per-foot contact force max/mean/last) -> torch views of the new state
+-> rewards, terminations, per-world resets (NaN worlds alone), observations. No host round trip inside a step.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+from typing import Callable
+
+import numpy as np
+import torch
+import warp as wp
+from tensordict import TensorDict
+
+from rsl_rl.env import VecEnv
+
+from ..devices import resolve_device
+from . import g1_model
+from .config import G1EnvConfig
+from .rewards import REWARD_TERMS
+from .sim import G1Sim
+
+POSTURE_JOINTS = (1, 2, 7, 8, 12, 13, 14) + tuple(range(15, 29))
+"""Joints the joint_deviation term keeps near the default pose: hip roll/yaw, waist, arms."""
+
+
+def quat_rotate_inverse(q_xyzw: torch.Tensor, v: torch.Tensor) -> torch.Tensor:
+    """Rotate world vectors ``v`` (..., 3) into the frame of unit quaternions ``q`` (..., 4) in (x, y, z, w) order."""
+    xyz, w = q_xyzw[..., :3], q_xyzw[..., 3:4]
+    t = 2.0 * torch.cross(xyz, v, dim=-1)
+    return v - w * t + torch.cross(xyz, t, dim=-1)
+
+
+class G1Env(VecEnv):
+    """N G1 worlds tracking velocity commands. See ``G1EnvConfig`` for every knob.
+
+    Torch views (N = num_envs; all on ``self.device``; updated every step):
+        q, qd, qdd (N, 29) [rad, rad/s, rad/s^2] joints (qdd by finite differences at the policy rate);
+        base_pos (N, 3) [m]; base_quat (N, 4) xyzw; base_lin_vel, base_ang_vel (N, 3) [m/s, rad/s] pelvis frame;
+        projected_gravity (N, 3) unit gravity in the pelvis frame; commands (N, 3) (vx, vy [m/s], wz [rad/s]);
+        grf, grf_max, grf_mean (N, 2) [N] per-foot vertical GRF (last substep, max and mean over substeps);
+        contact (N, 2) bool; sole_pos, sole_vel (N, 2, 3) [m, m/s] world; torque (N, 29) [N m];
+        proprio_history (N, H, 93) [q, qd, qdd, base_ang_vel, projected_gravity] for the GRF predictor.
+    """
+
+    def __init__(self, cfg: G1EnvConfig, *, grf_provider: Callable[[G1Env], torch.Tensor] | None = None):
+        cfg.validate()
+        cfg.device = resolve_device(cfg.device)
+        self.cfg = cfg
+        self.num_envs = cfg.num_envs
+        self.num_actions = g1_model.NUM_JOINTS
+        self.max_episode_length = cfg.max_episode_length
+        self.device = torch.device(cfg.device)
+        self.dt = cfg.control_dt
+        self.grf_provider = grf_provider
+        self._stream = wp.stream_from_torch(torch.cuda.current_stream(self.device)) if self.device.type == "cuda" else None
+        with self._warp_scope():
+            self.sim = G1Sim(cfg)
+        self._make_views()
+        self._make_buffers()
+        self.reset()
+        with self._warp_scope():
+            self.sim.capture(self._stream)
+        self.reset()
+
+    # ------------------------------------------------------------------------------------------------ setup
+    def _warp_scope(self):
+        return wp.ScopedStream(self._stream) if self._stream is not None else contextlib.nullcontext()
+
+    def _make_views(self) -> None:
+        n, s = self.num_envs, self.sim
+        self._joint_q = wp.to_torch(s.state_0.joint_q).view(n, g1_model.COORDS_PER_WORLD)
+        self._joint_qd = wp.to_torch(s.state_0.joint_qd).view(n, g1_model.DOFS_PER_WORLD)
+        self._body_q = wp.to_torch(s.state_0.body_q).view(n, s.bodies_per_world, 7)
+        self.q_des = wp.to_torch(s.q_des)
+        self.torque = wp.to_torch(s.torque)
+        self.grf = wp.to_torch(s.grf_last)
+        self.grf_max = wp.to_torch(s.grf_max)
+        self.grf_mean = wp.to_torch(s.grf_mean)
+        self.sole_pos = wp.to_torch(s.sole_pos)
+        self.sole_vel = wp.to_torch(s.sole_vel)
+        self._world_mask = wp.to_torch(s.world_mask)
+
+    def _make_buffers(self) -> None:
+        n, d, j, cfg = self.num_envs, self.device, g1_model.NUM_JOINTS, self.cfg
+        z = lambda *shape, dtype=torch.float32: torch.zeros(*shape, dtype=dtype, device=d)  # noqa: E731
+        self.generator = torch.Generator(device=d)
+        self.generator.manual_seed(cfg.seed)
+        self.default_q = torch.as_tensor(g1_model.DEFAULT_POSE, device=d)
+        kp = wp.to_torch(self.sim.kp)
+        limits = wp.to_torch(self.sim.effort_limit)
+        self.action_scale = cfg.action_scale * limits / kp
+        lower = torch.as_tensor(self.sim.model.joint_limit_lower.numpy()[6 : 6 + j], device=d)
+        upper = torch.as_tensor(self.sim.model.joint_limit_upper.numpy()[6 : 6 + j], device=d)
+        mid, half = 0.5 * (lower + upper), 0.5 * (upper - lower) * cfg.rewards.soft_joint_limit
+        self.soft_q_lower, self.soft_q_upper = mid - half, mid + half
+        self.posture_joints = torch.as_tensor(POSTURE_JOINTS, device=d)
+        self.actions, self.last_actions = z(n, j), z(n, j)
+        self.qdd, self._qd_prev = z(n, j), z(n, j)
+        self.commands, self._command_timer = z(n, 3), z(n)
+        self.contact = z(n, 2, dtype=torch.bool)
+        self.first_contact, self.feet_air_time, self.last_air_time = z(n, 2), z(n, 2), z(n, 2)
+        self.landing_force = z(n, 2)
+        self.terminated = z(n, dtype=torch.bool)
+        self.episode_length_buf = z(n, dtype=torch.long)
+        self.impact_alpha = torch.full((n,), cfg.rewards.impact_alpha, device=d)
+        self._policy_hist = z(n, cfg.history_length, self._policy_frame_dim())
+        self.proprio_history = z(n, cfg.history_length, 3 * j + 6)
+        self._reward_terms = {k: (REWARD_TERMS[k], w) for k, w in cfg.rewards.weights.items() if w != 0.0}
+        self.episode_sums = {k: z(n) for k in self._reward_terms}
+        self._log = {f"Episode_Reward/{k}": z(()) for k in self._reward_terms}
+        self._log.update({k: z(()) for k in ("Episode_Termination/fall", "Episode_Termination/time_out",
+                                                "Episode_Termination/non_finite", "Metrics/landing_force",
+                                                "Metrics/grf_max", "Metrics/touchdown_speed")})  # fmt: skip
+        self.non_finite_resets = z((), dtype=torch.long)
+        self.footwear = [cfg.footwear[i % len(cfg.footwear)] for i in range(n)]
+        self.surface = [cfg.surface[i % len(cfg.surface)] for i in range(n)]
+        self._read_state()
+
+    def _policy_frame_dim(self) -> int:
+        return 2 * g1_model.NUM_JOINTS + 9 + g1_model.NUM_JOINTS
+
+    # ------------------------------------------------------------------------------------------------ state
+    def _read_state(self) -> None:
+        """Derived torch quantities from the Warp state (views; no copies of the physics state itself)."""
+        jq, jqd = self._joint_q, self._joint_qd
+        self.q = jq[:, 7:]
+        self.qd = jqd[:, 6:]
+        self.base_pos = jq[:, :3]
+        self.base_quat = jq[:, 3:7]
+        self.base_lin_vel = quat_rotate_inverse(self.base_quat, jqd[:, :3])
+        self.base_ang_vel = quat_rotate_inverse(self.base_quat, jqd[:, 3:6])
+        down = torch.tensor([0.0, 0.0, -1.0], device=self.device).expand(self.num_envs, 3)
+        self.projected_gravity = quat_rotate_inverse(self.base_quat, down)
+        foot_quat = self._body_q[:, self.sim.foot_body, 3:7]
+        self.foot_gravity = quat_rotate_inverse(foot_quat, down[:, None, :].expand(-1, 2, -1))
+
+    def impact_forces(self) -> torch.Tensor:
+        """Per-foot vertical forces [N] (N, 2) the impact term penalises: the plugged-in GRF predictor's, else the
+        ground-truth max over the control step's substeps."""
+        return self.grf_provider(self) if self.grf_provider is not None else self.grf_max
+
+    def impact_reward(self) -> torch.Tensor:
+        f = self.impact_forces()
+        return -self.impact_alpha * torch.sum(f * f, dim=1)
+
+    # ------------------------------------------------------------------------------------------------ VecEnv
+    def get_observations(self) -> TensorDict:
+        """The observations of the last step or reset (groups ``policy`` (N, H*96) and ``privileged`` (N, 9))."""
+        return self._obs
+
+    def step(self, actions: torch.Tensor) -> tuple[TensorDict, torch.Tensor, torch.Tensor, dict]:
+        cfg = self.cfg
+        if actions.shape != (self.num_envs, self.num_actions):
+            raise ValueError(f"actions: expected shape {(self.num_envs, self.num_actions)}, got {tuple(actions.shape)}")
+        a = torch.nan_to_num(actions.to(self.device, torch.float32), 0.0, 0.0, 0.0).clamp(-cfg.action_clip, cfg.action_clip)
+        self.last_actions.copy_(self.actions)
+        self.actions.copy_(a)
+        base = self.q if cfg.action_mode == "delta" else self.default_q
+        self.q_des.copy_(base + self.action_scale * a)
+        with self._warp_scope():
+            self.sim.step()
+        self._read_state()
+        self.qdd.copy_((self.qd - self._qd_prev) / self.dt)
+        self._qd_prev.copy_(self.qd)
+        self.episode_length_buf += 1
+        self._update_contacts()
+
+        finite = torch.isfinite(self._joint_q).all(1) & torch.isfinite(self._joint_qd).all(1)
+        finite &= self._joint_qd.abs().amax(1) < 1e3
+        tilt = torch.acos((-self.projected_gravity[:, 2]).clamp(-1.0, 1.0))
+        fell = (self.base_pos[:, 2] < cfg.termination_height) | (tilt > cfg.termination_tilt)
+        self.terminated = fell | ~finite
+        time_out = self.episode_length_buf >= self.max_episode_length
+        reward = torch.zeros(self.num_envs, device=self.device)
+        for name, (term, weight) in self._reward_terms.items():
+            value = torch.nan_to_num(term(self), 0.0, 0.0, 0.0) * (weight * self.dt)
+            value = torch.where(finite, value, torch.zeros_like(value))
+            self.episode_sums[name] += value
+            reward += value
+        dones = self.terminated | time_out
+        self._log_episodes(dones, fell & finite, time_out & ~self.terminated, ~finite)
+        self._reset_worlds(dones)
+        self._resample_commands()
+        extras = {"time_outs": (time_out & ~self.terminated).float(), "log": dict(self._log)}
+        return self._observations(), reward, dones.long(), extras
+
+    def reset(self) -> tuple[TensorDict, dict]:
+        """Reset every world (randomised pose and command under the seed)."""
+        self._reset_worlds(torch.ones(self.num_envs, dtype=torch.bool, device=self.device))
+        self._resample_commands()
+        return self._observations(), {}
+
+    def reset_worlds(self, mask: torch.Tensor) -> None:
+        """Reset the worlds where ``mask`` (N,) bool is True; the others are untouched."""
+        if mask.shape != (self.num_envs,) or mask.dtype != torch.bool:
+            raise ValueError(f"mask: expected a bool tensor of shape ({self.num_envs},), got {mask.dtype} {tuple(mask.shape)}")
+        self._reset_worlds(mask.to(self.device))
+
+    # ------------------------------------------------------------------------------------------------ internals
+    def _rand(self, *shape) -> torch.Tensor:
+        return torch.rand(*shape, device=self.device, generator=self.generator)
+
+    def _update_contacts(self) -> None:
+        contact = self.grf_max > self.cfg.contact_threshold
+        first = contact & ~self.contact
+        self.first_contact = first.float()
+        self.feet_air_time += self.dt
+        self.last_air_time = torch.where(first, self.feet_air_time, self.last_air_time)
+        self.feet_air_time = torch.where(contact, torch.zeros_like(self.feet_air_time), self.feet_air_time)
+        self.landing_force = torch.where(first, self.grf_max, self.landing_force)
+        self._touchdown_speed = torch.where(first, -self.sole_vel[:, :, 2], torch.zeros_like(self.feet_air_time))
+        self.contact = contact
+
+    def _masked_mean_into(self, key: str, value: torch.Tensor, mask: torch.Tensor) -> None:
+        """Log the mean of ``value`` over ``mask``; keep the previous value when the mask is empty (no host sync)."""
+        count = mask.sum()
+        mean = torch.sum(torch.where(mask, value, torch.zeros_like(value))) / count.clamp(min=1)
+        self._log[key] = torch.where(count > 0, mean, self._log[key])
+
+    def _log_episodes(self, dones, fell, time_out, non_finite) -> None:
+        ep_s = self.episode_length_buf.float() * self.dt
+        for name, sums in self.episode_sums.items():
+            self._masked_mean_into(f"Episode_Reward/{name}", sums / ep_s.clamp(min=self.dt), dones)
+        n = float(self.num_envs)
+        self._log["Episode_Termination/fall"] = fell.sum().float() / n
+        self._log["Episode_Termination/time_out"] = time_out.sum().float() / n
+        self._log["Episode_Termination/non_finite"] = non_finite.sum().float()
+        self.non_finite_resets += non_finite.sum()
+        first = self.first_contact > 0
+        self._masked_mean_into("Metrics/landing_force", self.landing_force, first)
+        self._masked_mean_into("Metrics/touchdown_speed", self._touchdown_speed, first)
+        self._log["Metrics/grf_max"] = self.grf_max.amax(1).mean()
+
+    def _reset_worlds(self, mask: torch.Tensor) -> None:
+        n, cfg, m = self.num_envs, self.cfg, mask[:, None]
+        q = self.default_q + (2.0 * self._rand(n, g1_model.NUM_JOINTS) - 1.0) * cfg.reset_joint_noise
+        yaw = (2.0 * self._rand(n) - 1.0) * math.pi if cfg.reset_yaw else torch.zeros(n, device=self.device)
+        root = torch.zeros(n, 7, device=self.device)
+        root[:, 2] = g1_model.DEFAULT_PELVIS_HEIGHT + self.sole_drop
+        root[:, 5], root[:, 6] = torch.sin(0.5 * yaw), torch.cos(0.5 * yaw)
+        new_q = torch.cat([root, q], dim=1)
+        self._joint_q.copy_(torch.where(m, new_q, torch.nan_to_num(self._joint_q)))
+        self._joint_qd.copy_(torch.where(m, torch.zeros_like(self._joint_qd), torch.nan_to_num(self._joint_qd)))
+        self._world_mask[:n].copy_(mask)
+        with self._warp_scope():
+            self.sim.reset_worlds()
+        self._read_state()
+        zero = lambda t: t.copy_(torch.where(m if t.dim() > 1 else mask, torch.zeros_like(t), t))  # noqa: E731
+        for t in (self.actions, self.last_actions, self.qdd, self.feet_air_time, self.last_air_time):
+            zero(t)
+        self._qd_prev.copy_(torch.where(m, self.qd, self._qd_prev))
+        self.q_des.copy_(torch.where(m, self.q if cfg.action_mode == "delta" else self.default_q, self.q_des))
+        self.contact = torch.where(m, torch.zeros_like(self.contact), self.contact)
+        self.episode_length_buf.copy_(torch.where(mask, torch.zeros_like(self.episode_length_buf), self.episode_length_buf))
+        self._command_timer.copy_(torch.where(mask, torch.zeros_like(self._command_timer), self._command_timer))
+        for sums in self.episode_sums.values():
+            zero(sums)
+        frame, proprio = self._frames()
+        self._policy_hist.copy_(torch.where(mask[:, None, None], frame[:, None, :].expand_as(self._policy_hist), self._policy_hist))
+        self.proprio_history.copy_(
+            torch.where(mask[:, None, None], proprio[:, None, :].expand_as(self.proprio_history), self.proprio_history)
+        )
+
+    @property
+    def sole_drop(self) -> float:
+        """[m] extra pelvis height at reset for the footwear's sole thickness (leg-length compensation)."""
+        return 0.0
+
+    def _resample_commands(self) -> None:
+        c, n = self.cfg.commands, self.num_envs
+        self._command_timer -= self.dt
+        due = self._command_timer <= 0.0
+        if c.fixed is not None:
+            new = torch.tensor(c.fixed, device=self.device).expand(n, 3)
+        else:
+            lo = torch.tensor([c.lin_vel_x[0], c.lin_vel_y[0], c.ang_vel_z[0]], device=self.device)
+            hi = torch.tensor([c.lin_vel_x[1], c.lin_vel_y[1], c.ang_vel_z[1]], device=self.device)
+            new = lo + (hi - lo) * self._rand(n, 3)
+            new = torch.where(self._rand(n, 1) < c.standing_fraction, torch.zeros_like(new), new)
+        self.commands.copy_(torch.where(due[:, None], new, self.commands))
+        period = c.resample_time[0] + (c.resample_time[1] - c.resample_time[0]) * self._rand(n)
+        self._command_timer.copy_(torch.where(due, period, self._command_timer))
+
+    def _frames(self) -> tuple[torch.Tensor, torch.Tensor]:
+        """The newest policy frame (N, 96) and GRF-predictor frame (N, 93)."""
+        nz = self.cfg.noise
+        q_rel, qd, w, g = self.q - self.default_q, self.qd, self.base_ang_vel, self.projected_gravity
+        if nz.enabled:
+            u = lambda x, s: x + (2.0 * self._rand(*x.shape) - 1.0) * s if s > 0 else x  # noqa: E731
+            q_rel, qd, w, g = u(q_rel, nz.joint_pos), u(qd, nz.joint_vel), u(w, nz.ang_vel), u(g, nz.gravity)
+        policy = torch.cat([q_rel, qd, w, g, self.commands, self.actions], dim=1)
+        proprio = torch.cat([self.q, self.qd, self.qdd, self.base_ang_vel, self.projected_gravity], dim=1)
+        return policy, proprio
+
+    def _observations(self) -> TensorDict:
+        frame, proprio = self._frames()
+        self._policy_hist.copy_(torch.cat([self._policy_hist[:, 1:], frame[:, None, :]], dim=1))
+        self.proprio_history.copy_(torch.cat([self.proprio_history[:, 1:], proprio[:, None, :]], dim=1))
+        privileged = torch.cat(
+            [self.base_lin_vel, self.grf_mean, self.contact.float(), self.sole_pos[:, :, 2]], dim=1
+        )
+        self._obs = TensorDict(
+            {"policy": self._policy_hist.reshape(self.num_envs, -1), "privileged": privileged},
+            batch_size=[self.num_envs],
+            device=self.device,
+        )
+        return self._obs
+
+    # ------------------------------------------------------------------------------------------------ misc
+    def close(self) -> None:
+        self.sim = None

@@ -1,0 +1,106 @@
+"""Reward terms: small pure functions ``term(env) -> Tensor[num_envs]`` (mjlab style), weighted by the env.
+
+Each term reads only the env's torch views (zero-copy over Warp buffers). The env sums ``weight * term * dt`` over
+terms with non-zero weight and logs per-term episode sums under ``Episode_Reward/<term>``.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Callable
+
+import torch
+
+if TYPE_CHECKING:  # pragma: no cover
+    from .g1 import G1Env
+
+
+def track_lin_vel_xy(env: G1Env) -> torch.Tensor:
+    """exp(-|v_cmd,xy - v_xy|^2 / sigma^2), base frame; in [0, 1]."""
+    err = torch.sum(torch.square(env.commands[:, :2] - env.base_lin_vel[:, :2]), dim=1)
+    return torch.exp(-err / env.cfg.rewards.tracking_sigma**2)
+
+
+def track_ang_vel_z(env: G1Env) -> torch.Tensor:
+    """exp(-(w_cmd - w_z)^2 / sigma^2); in [0, 1]."""
+    err = torch.square(env.commands[:, 2] - env.base_ang_vel[:, 2])
+    return torch.exp(-err / env.cfg.rewards.tracking_sigma**2)
+
+
+def upright(env: G1Env) -> torch.Tensor:
+    """exp(-|g_xy|^2 / sigma^2) with g the projected gravity (pelvis frame); 1 when level."""
+    return torch.exp(-torch.sum(torch.square(env.projected_gravity[:, :2]), dim=1) / env.cfg.rewards.upright_sigma**2)
+
+
+def lin_vel_z(env: G1Env) -> torch.Tensor:
+    """Vertical base velocity squared [m^2/s^2]."""
+    return torch.square(env.base_lin_vel[:, 2])
+
+
+def ang_vel_xy(env: G1Env) -> torch.Tensor:
+    """Roll/pitch rate squared [rad^2/s^2]."""
+    return torch.sum(torch.square(env.base_ang_vel[:, :2]), dim=1)
+
+
+def joint_deviation(env: G1Env) -> torch.Tensor:
+    """Sum |q - q0| over hip roll/yaw, waist and arm joints [rad] (legs' pitch joints are free to walk)."""
+    return torch.sum(torch.abs(env.q[:, env.posture_joints] - env.default_q[env.posture_joints]), dim=1)
+
+
+def energy(env: G1Env) -> torch.Tensor:
+    """Mechanical power sum |tau * qd| [W]."""
+    return torch.sum(torch.abs(env.torque * env.qd), dim=1)
+
+
+def action_rate(env: G1Env) -> torch.Tensor:
+    """|a_t - a_{t-1}|^2."""
+    return torch.sum(torch.square(env.actions - env.last_actions), dim=1)
+
+
+def joint_acc(env: G1Env) -> torch.Tensor:
+    """|qdd|^2 [rad^2/s^4] (finite differences at 50 Hz)."""
+    return torch.sum(torch.square(env.qdd), dim=1)
+
+
+def joint_limits(env: G1Env) -> torch.Tensor:
+    """Distance beyond the soft joint limits [rad], summed over joints."""
+    below = (env.soft_q_lower - env.q).clamp(min=0.0)
+    above = (env.q - env.soft_q_upper).clamp(min=0.0)
+    return torch.sum(below + above, dim=1)
+
+
+def feet_air_time(env: G1Env) -> torch.Tensor:
+    """Sum over touchdowns of (air time - target) [s]; zero when the command is (near) zero."""
+    r = torch.sum((env.last_air_time - env.cfg.rewards.air_time_target) * env.first_contact, dim=1)
+    moving = torch.linalg.norm(env.commands, dim=1) > 0.1
+    return r * moving
+
+
+def foot_slip(env: G1Env) -> torch.Tensor:
+    """Horizontal sole speed squared while in contact [m^2/s^2]."""
+    v2 = torch.sum(torch.square(env.sole_vel[:, :, :2]), dim=2)
+    return torch.sum(v2 * env.contact, dim=1)
+
+
+def feet_orientation(env: G1Env) -> torch.Tensor:
+    """Sole tilt: |g_xy|^2 of gravity seen in each foot frame, summed over feet."""
+    return torch.sum(torch.square(env.foot_gravity[:, :, :2]), dim=(1, 2))
+
+
+def termination(env: G1Env) -> torch.Tensor:
+    """1 where the episode ended by a fall (not by timeout)."""
+    return env.terminated.float()
+
+
+def impact(env: G1Env) -> torch.Tensor:
+    """QuietWalk r_impact / weight = -alpha (f_L^2 + f_R^2) with per-world alpha [1/N^2] and the impact forces
+    [N] from ``env.impact_forces()`` (ground truth by default, or a plugged-in GRF predictor)."""
+    return env.impact_reward()
+
+
+REWARD_TERMS: dict[str, Callable] = {
+    f.__name__: f
+    for f in (
+        track_lin_vel_xy, track_ang_vel_z, upright, lin_vel_z, ang_vel_xy, joint_deviation, energy, action_rate,
+        joint_acc, joint_limits, feet_air_time, foot_slip, feet_orientation, termination, impact,
+    )
+}  # fmt: skip

@@ -1,0 +1,79 @@
+"""Per-substep ground-truth GRF accumulation and per-step foot (sole centre) kinematics."""
+
+from __future__ import annotations
+
+import warp as wp
+
+
+@wp.kernel
+def grf_accumulate_kernel(
+    total_force: wp.array[wp.vec3],
+    first: int,
+    last: int,
+    inv_substeps: float,
+    grf_last: wp.array2d[float],
+    grf_max: wp.array2d[float],
+    grf_mean: wp.array2d[float],
+):
+    """One thread per (world, foot). ``total_force`` holds the contact sensor's per-foot force [N], world frame,
+    ordered (world 0 left, world 0 right, world 1 left, ...). ``first``/``last`` flag the substep's position."""
+    w, f = wp.tid()
+    fz = wp.max(total_force[w * 2 + f][2], 0.0)
+    if first != 0:
+        grf_max[w, f] = fz
+        grf_mean[w, f] = fz * inv_substeps
+    else:
+        grf_max[w, f] = wp.max(grf_max[w, f], fz)
+        grf_mean[w, f] = grf_mean[w, f] + fz * inv_substeps
+    if last != 0:
+        grf_last[w, f] = fz
+
+
+def launch_grf_accumulate(total_force, substep: int, substeps: int, grf_last, grf_max, grf_mean) -> None:
+    """Fold one substep's per-foot vertical force into the control step's last/max/mean buffers (worlds, 2)."""
+    worlds = grf_last.shape[0]
+    wp.launch(
+        grf_accumulate_kernel,
+        dim=(worlds, 2),
+        inputs=[total_force, int(substep == 0), int(substep == substeps - 1), 1.0 / substeps],
+        outputs=[grf_last, grf_max, grf_mean],
+        device=grf_last.device,
+    )
+
+
+@wp.kernel
+def sole_state_kernel(
+    body_q: wp.array[wp.transform],
+    body_qd: wp.array[wp.spatial_vector],
+    body_com: wp.array[wp.vec3],
+    foot_body: wp.array[int],
+    bodies_per_world: int,
+    sole_point: wp.array2d[wp.vec3],
+    sole_pos: wp.array2d[wp.vec3],
+    sole_vel: wp.array2d[wp.vec3],
+):
+    """One thread per (world, foot): sole-centre position [m] and velocity [m/s], world frame.
+
+    ``sole_point[w, f]`` is the sole centre in the foot link frame (per world: footwear may differ);
+    body_qd follows Newton's (v_com_world, omega_world) convention.
+    """
+    w, f = wp.tid()
+    b = w * bodies_per_world + foot_body[f]
+    X = body_q[b]
+    p = wp.transform_point(X, sole_point[w, f])
+    com = wp.transform_point(X, body_com[b])
+    v = wp.spatial_top(body_qd[b])
+    omega = wp.spatial_bottom(body_qd[b])
+    sole_pos[w, f] = p
+    sole_vel[w, f] = v + wp.cross(omega, p - com)
+
+
+def launch_sole_state(body_q, body_qd, body_com, foot_body, bodies_per_world, sole_point, sole_pos, sole_vel) -> None:
+    worlds = sole_pos.shape[0]
+    wp.launch(
+        sole_state_kernel,
+        dim=(worlds, 2),
+        inputs=[body_q, body_qd, body_com, foot_body, bodies_per_world, sole_point],
+        outputs=[sole_pos, sole_vel],
+        device=sole_pos.device,
+    )
