@@ -10,5 +10,12 @@ Subpackages:
     quietwalk_warp.viz       meshcat viewer and HTML recordings
 """
 
+import os as _os
+
 __version__ = "0.1.0"
+
+if not _os.environ.get("QUIETWALK_VERBOSE"):
+    import warp as _wp
+
+    _wp.config.quiet = True  # no per-module compile/load lines; set QUIETWALK_VERBOSE=1 to see them
 __all__ = ["__version__"]

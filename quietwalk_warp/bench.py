@@ -1,0 +1,130 @@
+"""Benchmarks (``quietwalk bench``): raw Newton stepping vs the full env step, in one run, as JSON.
+
+Never a timed test: numbers are printed, with the device name and versions, for people to compare.
+"""
+
+from __future__ import annotations
+
+import json
+import platform
+import time
+
+import numpy as np
+
+
+def versions() -> dict:
+    import mujoco
+    import mujoco_warp
+    import newton
+    import torch
+    import warp as wp
+
+    import quietwalk_warp
+
+    return {
+        "quietwalk_warp": quietwalk_warp.__version__, "warp": wp.__version__, "newton": newton.__version__,
+        "mujoco": mujoco.__version__, "mujoco_warp": getattr(mujoco_warp, "__version__", "?"), "torch": torch.__version__,
+        "python": platform.python_version(),
+    }  # fmt: skip
+
+
+def device_name(device: str) -> str:
+    import warp as wp
+
+    if device == "cpu":
+        return f"CPU: {platform.processor() or platform.machine()}, {__import__('os').cpu_count()} cores"
+    return wp.get_device(device).name
+
+
+def _sync(device: str) -> None:
+    import torch
+    import warp as wp
+
+    if device != "cpu":
+        wp.synchronize_device(device)
+        torch.cuda.synchronize(device)
+
+
+def _time(fn, device: str, seconds: float, min_iters: int = 5) -> float:
+    """Mean seconds per call over at least ``min_iters`` calls and about ``seconds`` of wall time."""
+    fn()
+    _sync(device)
+    iters, start = 0, time.perf_counter()
+    while iters < min_iters or time.perf_counter() - start < seconds:
+        fn()
+        iters += 1
+        if device != "cpu" and iters % 20 == 0:
+            _sync(device)
+    _sync(device)
+    return (time.perf_counter() - start) / iters
+
+
+def bench_env(device: str, num_envs: int, seconds: float = 3.0) -> dict:
+    """Raw Newton stepping (same model, solver, substeps; captured; no PD/sensor/env) vs the full env step."""
+    import torch
+    import warp as wp
+
+    from .envs.config import g1_flat
+    from .envs.g1 import G1Env
+
+    cfg = g1_flat(num_envs=num_envs, device=device)
+    t0 = time.perf_counter()
+    env = G1Env(cfg)
+    build_s = time.perf_counter() - t0
+    sim = env.sim
+
+    def raw_substeps():
+        for _ in range(cfg.decimation):
+            sim.solver.step(sim.state_0, sim.state_1, sim.control, sim.contacts, cfg.sim_dt)
+            sim.state_0, sim.state_1 = sim.state_1, sim.state_0
+
+    scope = env._warp_scope()
+    with scope, wp.ScopedDevice(device):
+        raw_substeps()
+        with wp.ScopedCapture(device=device, stream=env._stream) as cap:
+            raw_substeps()
+    raw_graph = cap.graph
+    raw_s = _time(lambda: wp.capture_launch(raw_graph, stream=env._stream), device, seconds)
+    env.reset()
+    gen = torch.Generator(device=env.device).manual_seed(0)
+    actions = 0.3 * torch.randn(num_envs, env.num_actions, device=env.device, generator=gen)
+    env_s = _time(lambda: env.step(actions), device, seconds)
+    return {
+        "num_envs": num_envs,
+        "build_s": round(build_s, 2),
+        "raw_newton_steps_per_s": round(num_envs / raw_s, 1),
+        "env_steps_per_s": round(num_envs / env_s, 1),
+        "env_over_raw": round(raw_s / env_s, 3),
+        "env_step_ms": round(env_s * 1e3, 3),
+        "physics_substeps": cfg.decimation,
+        "captured": cfg.use_graph,
+    }
+
+
+def run_bench(device: str, num_envs: list[int], seconds: float = 3.0, what: str = "env") -> dict:
+    from .devices import resolve_device
+
+    device = resolve_device(device)
+    out = {"device": device, "device_name": device_name(device), "versions": versions(), "results": []}
+    if what in ("env", "all"):
+        for n in num_envs:
+            out["results"].append(bench_env(device, n, seconds))
+    if what in ("kernels", "all"):
+        from .kernels.bench_kernels import bench_kernels
+
+        out["kernels"] = bench_kernels(device, sizes=tuple(num_envs))
+    return out
+
+
+def main(args) -> int:
+    counts = [int(x) for x in str(args.num_envs).split(",") if x.strip()]
+    if not counts or min(counts) <= 0:
+        raise SystemExit(f"--num-envs: expected positive integers, got {args.num_envs!r}")
+    result = run_bench(args.device, counts, args.seconds, args.what)
+    text = json.dumps(result, indent=2, default=lambda o: float(o) if isinstance(o, np.floating) else str(o))
+    print(text)
+    if args.json:
+        from .io import atomic_write_text
+
+        atomic_write_text(args.json, text + "\n")
+    return 0

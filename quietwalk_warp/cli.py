@@ -1,0 +1,78 @@
+"""The ``quietwalk`` command line: thin; parses flags, builds configs, calls the modules."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+
+def _add_demo(sub) -> None:
+    p = sub.add_parser("demo", help="short CPU rollout with the shipped models: GRF stats, a PNG, a rollout file")
+    p.add_argument("--num-envs", type=int, default=4, help="worlds (default 4)")
+    p.add_argument("--seconds", type=float, default=4.0, help="simulated seconds (default 4)")
+    p.add_argument("--device", default="cpu", help="cpu or cuda:N (default cpu)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--policy", default=None, help="exported policy (default: the shipped D1 policy, if present)")
+    p.add_argument("--command", type=float, nargs=3, default=(1.0, 0.0, 0.0), metavar=("VX", "VY", "WZ"),
+                   help="velocity command for the policy (default 1.0 0 0)")  # fmt: skip
+    p.add_argument("--out", default="out/demo", help="output folder (default out/demo)")
+
+    def run(args):
+        from . import demo
+
+        return demo.main(args)
+
+    p.set_defaults(func=run)
+
+
+def _add_bench(sub) -> None:
+    p = sub.add_parser("bench", help="benchmarks: raw Newton vs env step (JSON); 'bench kernels' for the kernels")
+    p.add_argument("what", nargs="?", default="env", choices=["env", "kernels", "all"])
+    p.add_argument("--device", default="cpu", help="cpu or cuda:N")
+    p.add_argument("--num-envs", default="4", help="comma-separated world counts, e.g. 1024,4096,8192")
+    p.add_argument("--seconds", type=float, default=3.0, help="timing window per measurement")
+    p.add_argument("--json", default=None, help="also write the JSON here")
+
+    def run(args):
+        from . import bench
+
+        return bench.main(args)
+
+    p.set_defaults(func=run)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="quietwalk", description="QuietWalk-Warp: quiet G1 walking on Warp + Newton")
+    parser.add_argument("--version", action="store_true", help="print versions and exit")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    _add_demo(sub)
+    _add_bench(sub)
+    for module in _COMMAND_MODULES:
+        __import__(module, fromlist=["register"]).register(sub)
+    return parser
+
+
+_COMMAND_MODULES: list[str] = []
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.version:
+        from .bench import versions
+
+        for k, v in versions().items():
+            print(f"{k} {v}")
+        return 0
+    if not getattr(args, "func", None):
+        parser.print_help()
+        return 2
+    try:
+        return int(args.func(args) or 0)
+    except (ValueError, FileNotFoundError) as e:
+        print(f"quietwalk {args.command}: error: {e}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

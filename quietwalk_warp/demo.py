@@ -1,0 +1,110 @@
+"""``quietwalk demo``: a few seconds of G1 rollout in a handful of CPU worlds with the shipped models.
+
+Prints per-foot GRF statistics and writes: a GRF-vs-time PNG, the rollout (``demo.rollout.npz``), ``metrics.json``.
+With the shipped D1 policy the robot walks forward; without it the worlds hold the default pose (zero action).
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from .io import atomic_write_json, atomic_write
+
+MODELS = Path(__file__).resolve().parent / "models"
+
+
+def rollout_metrics(arrays: dict, dt: float, total_mass: float) -> dict:
+    """GRF statistics per foot over a recorded rollout (arrays from RolloutRecorder.arrays())."""
+    grf, grf_max, contact = arrays["grf_mean"], arrays["grf_max"], arrays["contact"]
+    first = contact[1:] & ~contact[:-1]
+    landing = grf_max[1:][first]
+    vel = arrays["foot_vel"][:-1, ..., 2][first]
+    half = grf.shape[0] // 2
+    return {
+        "steps": int(grf.shape[0]), "worlds": int(grf.shape[1]), "dt": dt,
+        "peak_grf_N": [float(grf_max[..., f].max()) for f in (0, 1)],
+        "mean_grf_N": [float(grf[..., f].mean()) for f in (0, 1)],
+        "stance_fraction": [float(contact[..., f].mean()) for f in (0, 1)],
+        "sum_grf_over_mg_second_half": float(grf[half:].sum(-1).mean() / (total_mass * 9.81)),
+        "touchdowns": int(first.sum()),
+        "landing_force_mean_N": float(landing.mean()) if landing.size else 0.0,
+        "touchdown_speed_mean_m_s": float(-vel.mean()) if vel.size else 0.0,
+    }  # fmt: skip
+
+
+def plot_grf(arrays: dict, dt: float, path: Path, title: str) -> Path:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    t = np.arange(arrays["grf"].shape[0]) * dt
+    fig, axes = plt.subplots(2, 1, figsize=(9, 5), sharex=True)
+    for f, (ax, name) in enumerate(zip(axes, ("left", "right"))):
+        ax.plot(t, arrays["grf_mean"][:, 0, f], label="mean over substeps", lw=1.5)
+        ax.plot(t, arrays["grf_max"][:, 0, f], label="max over substeps", lw=0.8, alpha=0.7)
+        if "grf_pred" in arrays:
+            ax.plot(t, arrays["grf_pred"][:, 0, f], "--", label="PINN prediction", lw=1.2)
+        ax.set_ylabel(f"{name} foot F_z [N]")
+        ax.grid(alpha=0.3)
+    axes[0].legend(loc="upper right", fontsize=8)
+    axes[0].set_title(title)
+    axes[1].set_xlabel("time [s]")
+    fig.tight_layout()
+    atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=110, format="png"))
+    plt.close(fig)
+    return path
+
+
+def main(args) -> int:
+    from .envs.config import g1_flat, g1_stand
+    from .envs.g1 import G1Env
+    from .eval.rollout import RolloutRecorder
+
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    policy, policy_meta = None, None
+    policy_path = Path(args.policy) if args.policy else MODELS / "d1_policy.pt"
+    if args.policy or policy_path.is_file():
+        from .rl.export import load_exported_policy
+
+        policy, policy_meta = load_exported_policy(policy_path)
+    if policy is not None:
+        cfg = g1_flat(num_envs=args.num_envs, device=args.device, seed=args.seed, reset_yaw=False, reset_joint_noise=0.0)
+        cfg.commands.fixed = tuple(args.command)
+        cfg.noise.enabled = False
+        cfg.action_mode = policy_meta.get("action_mode", cfg.action_mode)
+        mode = f"D1 policy ({policy_path.name}), command {tuple(args.command)}"
+    else:
+        cfg = g1_stand(num_envs=args.num_envs, device=args.device, seed=args.seed)
+        mode = "zero-action hold of the default pose (no shipped policy found)"
+    print(f"quietwalk demo: {cfg.num_envs} worlds on {cfg.device}, {args.seconds} s, {mode}")
+    t0 = time.perf_counter()
+    env = G1Env(cfg)
+    print(f"  env built in {time.perf_counter() - t0:.1f} s")
+    rec = RolloutRecorder(env)
+    obs = env.get_observations()
+    steps = int(round(args.seconds / env.dt))
+    t0 = time.perf_counter()
+    with torch.inference_mode():
+        for _ in range(steps):
+            actions = policy(obs["policy"]) if policy is not None else torch.zeros(env.num_envs, env.num_actions)
+            obs, _, _, _ = env.step(actions)
+            rec.record()
+    wall = time.perf_counter() - t0
+    arrays = rec.arrays()
+    mass = float(env.sim.model.body_mass.numpy().sum() / env.num_envs)
+    metrics = rollout_metrics(arrays, env.dt, mass)
+    metrics.update(mode=mode, device=cfg.device, wall_s=round(wall, 2), steps_per_s=round(steps * env.num_envs / wall, 1),
+                   total_mass_kg=mass, falls=int(env._log["Episode_Termination/fall"] > 0))
+    rec.save(out / "demo.rollout.npz")
+    plot_grf(arrays, env.dt, out / "grf.png", f"G1 per-foot vertical GRF, world 0 — {mode}")
+    atomic_write_json(out / "metrics.json", metrics)
+    print(json.dumps(metrics, indent=2))
+    print(f"  wrote {out / 'grf.png'}, {out / 'demo.rollout.npz'}, {out / 'metrics.json'}")
+    return 0
