@@ -1,0 +1,88 @@
+"""Impact reward r = −α (f_L² + f_R²) per world (paper's r_impact), α per world or shared; one Warp thread per world.
+
+Forces in N, α in 1/N² (reward units), r unitless. Reference: :func:`impact_reward_reference` (NumPy).
+"""
+
+import math
+from typing import Any
+
+import numpy as np
+import torch
+import warp as wp
+
+from quietwalk_warp.kernels._torch import FLOAT_DTYPES, check_tensor, launch, warp_arg, warp_device_of
+
+__all__ = ["impact_reward", "impact_reward_reference", "impact_reward_torch"]
+
+
+@wp.kernel(enable_backward=False)
+def _impact_kernel(
+    f: wp.array2d(dtype=Any),
+    alpha: wp.array(dtype=Any),
+    alpha_stride: int,
+    alpha_scalar: Any,
+    out: wp.array(dtype=Any),
+):
+    i = wp.tid()
+    a = alpha_scalar
+    if alpha_stride:
+        a = alpha[i]
+    fl = f[i, 0]
+    fr = f[i, 1]
+    out[i] = -a * (fl * fl + fr * fr)
+
+
+def _overload(scalar):
+    return wp.overload(
+        _impact_kernel, [wp.array2d(dtype=scalar), wp.array(dtype=scalar), int, scalar, wp.array(dtype=scalar)]
+    )
+
+
+_KERNELS = {torch.float32: _overload(wp.float32), torch.float64: _overload(wp.float64)}
+
+
+def impact_reward(f: torch.Tensor, alpha: torch.Tensor | float, out: torch.Tensor | None = None) -> torch.Tensor:
+    """r = −α (f_L² + f_R²), zero-copy on the tensors' device.
+
+    Args:
+        f: per-foot vertical forces, shape (N, 2), float32 or float64, contiguous [N].
+        alpha: weight per world, shape (N,) with f's dtype and device, or one float [1/N²].
+        out: optional output (N,) with f's dtype and device, written in place and returned.
+
+    Returns:
+        Reward, shape (N,). Not differentiable (a reward, computed under no grad).
+    """
+    check_tensor(f, "f", shape=(None, 2), dtype=FLOAT_DTYPES)
+    N = f.shape[0]
+    if isinstance(alpha, torch.Tensor):
+        check_tensor(alpha, "alpha", shape=(N,), dtype=f.dtype, device=f.device)
+        alpha_arg, alpha_stride, alpha_scalar = warp_arg(alpha), 1, 0.0
+    else:
+        if isinstance(alpha, bool) or not isinstance(alpha, (int, float)) or not math.isfinite(alpha):
+            raise ValueError(f"alpha: expected a finite float or a tensor of shape ({N},), got {alpha!r}")
+        alpha_arg, alpha_stride, alpha_scalar = None, 0, float(alpha)
+    if out is None:
+        out = torch.empty((N,), dtype=f.dtype, device=f.device)
+    else:
+        check_tensor(out, "out", shape=(N,), dtype=f.dtype, device=f.device)
+    if N:
+        launch(
+            _KERNELS[f.dtype],
+            N,
+            inputs=[warp_arg(f), alpha_arg, alpha_stride, alpha_scalar],
+            outputs=[warp_arg(out)],
+            device=warp_device_of(f),
+        )
+    return out
+
+
+def impact_reward_torch(f: torch.Tensor, alpha: torch.Tensor | float) -> torch.Tensor:
+    """Plain-torch equivalent of :func:`impact_reward`."""
+    return -alpha * f.square().sum(-1)
+
+
+def impact_reward_reference(f, alpha) -> np.ndarray:
+    """NumPy float64 reference of :func:`impact_reward` (arrays or tensors in)."""
+    f = np.asarray(f.detach().cpu() if isinstance(f, torch.Tensor) else f, dtype=np.float64)
+    alpha = np.asarray(alpha.detach().cpu() if isinstance(alpha, torch.Tensor) else alpha, dtype=np.float64)
+    return -alpha * (f[:, 0] ** 2 + f[:, 1] ** 2)
