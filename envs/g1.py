@@ -44,7 +44,8 @@ class G1Env(VecEnv):
         projected_gravity (N, 3) unit gravity in the pelvis frame; commands (N, 3) (vx, vy [m/s], wz [rad/s]);
         grf, grf_max, grf_mean (N, 2) [N] per-foot vertical GRF (last substep, max and mean over substeps);
         contact (N, 2) bool; sole_pos, sole_vel (N, 2, 3) [m, m/s] world; torque (N, 29) [N m];
-        proprio_history (N, H, 93) [q, qd, qdd, base_ang_vel, projected_gravity] for the GRF predictor.
+        proprio_history (N, H, 93) [q, qd, qdd, base_ang_vel, projected_gravity] for the GRF predictor (a fixed
+            buffer updated in place every step, oldest frame first).
     """
 
     def __init__(self, cfg: G1EnvConfig, *, grf_provider: Callable[[G1Env], torch.Tensor] | None = None):
@@ -261,7 +262,7 @@ class G1Env(VecEnv):
         for sums in self.episode_sums.values():
             zero(sums)
         frame, proprio = self._frames()
-        self._policy_hist.copy_(torch.where(mask[:, None, None], frame[:, None, :].expand_as(self._policy_hist), self._policy_hist))
+        self._policy_hist = torch.where(mask[:, None, None], frame[:, None, :].expand_as(self._policy_hist), self._policy_hist)
         self.proprio_history.copy_(
             torch.where(mask[:, None, None], proprio[:, None, :].expand_as(self.proprio_history), self.proprio_history)
         )
@@ -299,7 +300,8 @@ class G1Env(VecEnv):
 
     def _observations(self) -> TensorDict:
         frame, proprio = self._frames()
-        self._policy_hist.copy_(torch.cat([self._policy_hist[:, 1:], frame[:, None, :]], dim=1))
+        # a new tensor each step: observations handed out earlier stay as they were
+        self._policy_hist = torch.cat([self._policy_hist[:, 1:], frame[:, None, :]], dim=1)
         self.proprio_history.copy_(torch.cat([self.proprio_history[:, 1:], proprio[:, None, :]], dim=1))
         privileged = torch.cat(
             [self.base_lin_vel, self.grf_mean, self.contact.float(), self.sole_pos[:, :, 2]], dim=1

@@ -1,0 +1,21 @@
+import os
+
+import pytest
+
+os.environ.setdefault("MPLBACKEND", "Agg")
+
+
+def cuda_available() -> bool:
+    import warp as wp
+
+    return wp.get_cuda_device_count() > 0
+
+
+DEVICES = ["cpu"] + (["cuda:0"] if cuda_available() else [])
+
+
+@pytest.fixture(scope="session")
+def g1_mjcf():
+    from quietwalk_warp.envs.g1_model import g1_mjcf_path
+
+    return g1_mjcf_path()

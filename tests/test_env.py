@@ -1,0 +1,169 @@
+"""The vectorized G1 env: physics invariants, observation layout, determinism, resets, errors."""
+
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from quietwalk_warp.envs.config import G1EnvConfig, g1_flat, g1_stand
+from quietwalk_warp.envs.g1 import G1Env
+
+G = 9.81
+
+
+@pytest.fixture(scope="module")
+def stand_env():
+    return G1Env(g1_stand(num_envs=4))
+
+
+def total_mass(env) -> float:
+    return float(env.sim.model.body_mass.numpy().sum() / env.num_envs)
+
+
+def test_standing_grf_equals_weight(stand_env):
+    env = stand_env
+    env.reset()
+    z0 = env.base_pos[:, 2].clone()
+    zeros = torch.zeros(env.num_envs, env.num_actions)
+    sums, heights = [], []
+    for _ in range(100):  # 2 s at 50 Hz
+        _, _, dones, _ = env.step(zeros)
+        assert not dones.any()
+        sums.append(env.grf_mean.sum(1).clone())
+        heights.append(env.base_pos[:, 2].clone())
+    assert env.contact.all(), "both feet of every world must be in contact"
+    ratio = torch.stack(sums[50:]).mean(0) / (total_mass(env) * G)
+    assert torch.all((ratio - 1).abs() < 0.03), ratio
+    # both feet carry load, roughly evenly (symmetric pose)
+    share = env.grf_mean[:, 0] / env.grf_mean.sum(1)
+    assert torch.all((share - 0.5).abs() < 0.1), share
+    h = torch.stack(heights)
+    assert (h[-1] - z0).abs().max() < 0.02 and h[50:].std(0).max() < 2e-3, "pelvis height must stay steady"
+
+
+def test_observation_groups_and_shapes(stand_env):
+    env = stand_env
+    obs = env.get_observations()
+    assert set(obs.keys()) == {"policy", "privileged"}
+    assert obs["policy"].shape == (4, 6 * (29 + 29 + 3 + 3 + 3 + 29))
+    assert obs["privileged"].shape == (4, 3 + 2 + 2 + 2)
+    obs2, rew, dones, extras = env.step(torch.zeros(4, 29))
+    assert rew.shape == (4,) and dones.shape == (4,)
+    assert extras["time_outs"].shape == (4,)
+    assert all(k.startswith(("Episode_Reward/", "Episode_Termination/", "Metrics/")) for k in extras["log"])
+    # the newest frame sits last in the history; the oldest frame is dropped
+    frame = obs2["policy"].view(4, 6, -1)
+    torch.testing.assert_close(frame[:, -1, :29], env.q - env.default_q)
+    torch.testing.assert_close(frame[:, -2], obs["policy"].view(4, 6, -1)[:, -1])
+    # proprio history for the GRF predictor: [q, qd, qdd, ang vel, gravity]
+    assert env.proprio_history.shape == (4, 6, 93)
+    # standing upright: gravity points down in the pelvis frame
+    assert torch.all(env.projected_gravity[:, 2] < -0.99)
+
+
+def test_subset_reset_touches_only_chosen_worlds(stand_env):
+    env = stand_env
+    env.reset()
+    for _ in range(5):
+        env.step(0.5 * torch.ones(4, 29))
+    before = env._joint_q.clone()
+    ep_before = env.episode_length_buf.clone()
+    mask = torch.tensor([False, True, False, True])
+    env.reset_worlds(mask)
+    after = env._joint_q
+    torch.testing.assert_close(after[~mask], before[~mask])
+    assert torch.equal(env.episode_length_buf[~mask], ep_before[~mask])
+    assert torch.all(env.episode_length_buf[mask] == 0)
+    assert not torch.allclose(after[mask], before[mask])
+    with pytest.raises(ValueError, match="mask"):
+        env.reset_worlds(torch.ones(3, dtype=torch.bool))
+
+
+def test_nan_world_is_reset_alone(stand_env):
+    env = stand_env
+    env.reset()
+    env.step(torch.zeros(4, 29))
+    healthy = env._joint_q[[0, 1, 3]].clone()
+    env._joint_qd[2, 8] = float("nan")
+    count = int(env.non_finite_resets)
+    obs, rew, dones, extras = env.step(torch.zeros(4, 29))
+    assert dones.tolist() == [0, 0, 1, 0]
+    assert int(env.non_finite_resets) == count + 1
+    assert torch.isfinite(rew).all() and torch.isfinite(obs["policy"]).all()
+    assert torch.isfinite(env._joint_q).all()
+    # the healthy worlds moved on normally (tiny motion under the hold), not reset
+    assert (env._joint_q[[0, 1, 3]] - healthy).abs().max() < 0.05
+    obs, rew, dones, _ = env.step(torch.zeros(4, 29))
+    assert not dones.any()
+
+
+def test_actions_with_nan_are_sanitised(stand_env):
+    env = stand_env
+    env.reset()
+    a = torch.zeros(4, 29)
+    a[1, 3] = float("nan")
+    _, rew, dones, _ = env.step(a)
+    assert torch.isfinite(rew).all() and not dones.any()
+    with pytest.raises(ValueError, match="actions"):
+        env.step(torch.zeros(4, 28))
+
+
+def test_determinism_under_seed():
+    def run(seed):
+        cfg = g1_flat(num_envs=2, device="cpu", seed=seed)
+        env = G1Env(cfg)
+        gen = torch.Generator().manual_seed(123)
+        for _ in range(15):
+            obs, rew, _, _ = env.step(0.5 * torch.randn(2, 29, generator=gen))
+        return obs["policy"].clone(), rew.clone(), env.commands.clone()
+
+    a, b, c = run(7), run(7), run(8)
+    assert torch.equal(a[0], b[0]) and torch.equal(a[1], b[1]) and torch.equal(a[2], b[2])
+    assert not torch.equal(a[2], c[2])
+
+
+@pytest.mark.parametrize(
+    "field,value,match",
+    [
+        ("num_envs", 0, "num_envs"),
+        ("sim_dt", -0.002, "sim_dt"),
+        ("decimation", 3, "decimation"),
+        ("action_mode", "torque", "action_mode"),
+        ("gains", "floppy", "gains"),
+        ("footwear", (), "footwear"),
+    ],
+)
+def test_invalid_config_names_the_field(field, value, match):
+    cfg = G1EnvConfig(**{field: value})
+    with pytest.raises(ValueError, match=match):
+        cfg.validate()
+
+
+def test_invalid_nested_config_and_device():
+    cfg = G1EnvConfig()
+    cfg.rewards.weights["no_such_term"] = 1.0
+    with pytest.raises(ValueError, match="rewards.weights"):
+        cfg.validate()
+    cfg = G1EnvConfig()
+    cfg.commands.lin_vel_x = (1.0, -1.0)
+    with pytest.raises(ValueError, match="commands.lin_vel_x"):
+        cfg.validate()
+    for bad in ("gpu", "cuda:x", "cuda:99"):
+        with pytest.raises(ValueError, match="device"):
+            G1Env(G1EnvConfig(num_envs=1, device=bad))
+
+
+def test_config_dict_round_trip():
+    cfg = g1_flat(num_envs=8, device="cpu")
+    cfg.commands.fixed = (1.2, 0.0, 0.0)
+    back = G1EnvConfig.from_dict(cfg.to_dict())
+    assert back == cfg
+    with pytest.raises(ValueError, match="unknown"):
+        G1EnvConfig.from_dict({**cfg.to_dict(), "bogus": 1})
+
+
+def test_cpu_device_never_touches_cuda(stand_env):
+    assert stand_env.device.type == "cpu"
+    assert stand_env.sim.model.device.is_cpu
+    assert math.isclose(stand_env.dt, 0.02)
