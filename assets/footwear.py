@@ -1,0 +1,483 @@
+"""Parametric footwear merged with the G1 foot link: geometry, leg-length compensation, mass, collision.
+
+Usage::
+
+    from quietwalk_warp.assets.footwear import FootwearParams, FOOTWEAR_PRESETS, build_footwear
+
+    asset = build_footwear("high_heel", side="left")  # or build_footwear(FootwearParams(...), side="right")
+    asset.mesh, asset.mass, asset.com, asset.inertia, asset.sole_drop, asset.collision_spheres
+
+Conventions (see ``assets/README.md`` for the dimensions, their sources and the modelling choices):
+
+* Everything is in the ``*_ankle_roll_link`` frame [m, kg]. The G1 foot stays *flat* in its shoe (the link's
+  xy-plane parallel to the ground in the default standing pose), so every shoe only moves the ground-contact
+  plane down, from the barefoot plane z = -0.035 to ``contact_plane_z = -0.035 - sole_drop``.
+* Leg-length compensation: joint angles are unchanged; the simulator raises the initial pelvis by ``sole_drop``.
+* A heeled shoe (``heel_height > 0``) lifts the whole flat foot by ``heel_height``: a thin sole plate under the
+  foot, a heel post ending in a small tip under the heel and a forefoot platform, both on the contact plane.
+* ``collision_spheres`` always has :data:`NUM_SPHERES` rows (roles :data:`SPHERE_ROLES`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+from dataclasses import dataclass, field
+from functools import lru_cache
+
+import manifold3d
+import numpy as np
+import trimesh
+
+from . import geometry as geo
+from .inertia import MassProperties, combine, mesh_mass_properties, mjcf_body_inertial
+
+NUM_SPHERES = 8
+"""Collision spheres per foot, the same for every preset (Newton needs matching shape types across worlds)."""
+SPHERE_ROLES = ("heel", "heel", "ball", "ball", "toe", "toe", "aux", "aux")
+"""Row roles of ``collision_spheres``; ``aux`` = rear heel edge (barefoot, flat soles) or platform rear edge (heels)."""
+DENSITY_MODES = ("unified", "per_material")
+MIN_SOLE = 0.0015
+"""Thinnest allowed shoe material [m] under the foot plate and at the toe tip."""
+MIN_WALL = 0.003
+"""Smallest outsole margin [m] around the foot plate."""
+OVERLAP = 0.0005
+"""Overlap [m] between the shoe's parts so that their union is one solid."""
+
+# Barefoot: the 4 menagerie spheres (heel, ball) + toe and rear-edge pairs on the real sole plate's edges.
+_BAREFOOT_SPHERES = np.array([
+    [-0.05, 0.025, -0.03, 0.005], [-0.05, -0.025, -0.03, 0.005],
+    [0.12, 0.03, -0.03, 0.005], [0.12, -0.03, -0.03, 0.005],
+    [0.135, 0.012, -0.03, 0.005], [0.135, -0.012, -0.03, 0.005],
+    [-0.058, 0.010, -0.03, 0.005], [-0.058, -0.010, -0.03, 0.005],
+])  # fmt: skip
+
+
+@dataclass(frozen=True)
+class SoleContact:
+    """Optional sole compliance of the sole-ground contact, per foot (beyond the paper; off by default).
+
+    Attributes:
+        stiffness: normal stiffness [N/m] of the whole sole.
+        damping: normal damping [N s/m] of the whole sole.
+    """
+
+    stiffness: float
+    damping: float
+
+    def __post_init__(self):
+        if not (np.isfinite(self.stiffness) and self.stiffness > 0):
+            raise ValueError(f"SoleContact.stiffness must be > 0 [N/m], got {self.stiffness}")
+        if not (np.isfinite(self.damping) and self.damping >= 0):
+            raise ValueError(f"SoleContact.damping must be >= 0 [N s/m], got {self.damping}")
+
+    def mujoco_solref(self, mass: float, contacts: int = 1) -> tuple[float, float]:
+        """MuJoCo ``solref`` in direct form ``(-k/m, -c/m)`` for one of ``contacts`` points sharing the sole, with
+        ``mass`` [kg] the mass each foot carries (an approximation: MuJoCo scales by each contact's own
+        effective mass)."""
+        m = mass * contacts
+        return (-self.stiffness / m, -self.damping / m)
+
+
+@dataclass(frozen=True)
+class FootwearParams:
+    """A shoe (or barefoot), in metres, kg/m^3; validated on construction (``ValueError`` naming the field).
+
+    Positions ``x`` are in the ankle-roll-link frame (the foot plate spans x = -0.066 .. 0.142).
+    """
+
+    name: str = "custom"
+    barefoot: bool = False
+    """No shoe: the G1 foot as is (all shoe fields are ignored)."""
+    outsole_length: float = 0.235
+    """Outsole length (heel edge to toe tip)."""
+    outsole_width: float = 0.092
+    """Outsole width at the forefoot (widest point)."""
+    heel_width: float = 0.075
+    """Outsole width at the heel."""
+    forefoot_length: float = 0.08
+    """Semi-axis along x of the forefoot ellipse of the outline (how far back the forefoot width reaches)."""
+    rear_margin: float = 0.006
+    """Outsole behind the foot plate's heel edge."""
+    outsole_thickness: float = 0.010
+    """Flat sole: sole thickness under the foot (= ``sole_drop``). Heeled shoe: thickness of the thin sole plate."""
+    toe_spring: float = 0.0
+    """Height of the outsole's toe tip above the ground (toe curvature: parabolic from ``toe_spring_start``)."""
+    toe_spring_start: float = 0.115
+    """x where the toe spring starts (the ball line; the ball spheres sit here)."""
+    heel_height: float = 0.0
+    """0: flat sole. > 0: heeled shoe, height of the heel seat above the ground (= ``sole_drop``)."""
+    heel_tip_length: float = 0.010
+    """Heel tip (top lift) size along x, on the ground."""
+    heel_tip_width: float = 0.010
+    """Heel tip size along y."""
+    heel_top_length: float = 0.030
+    """Heel post size along x where it meets the sole plate."""
+    heel_top_width: float = 0.028
+    """Heel post size along y where it meets the sole plate."""
+    heel_x: float = -0.042
+    """x of the heel post's axis (tip and top centred on it)."""
+    platform_start: float = 0.050
+    """Heeled shoe: x where the forefoot platform begins (the arch between heel post and platform is open)."""
+    upper_height: float = 0.008
+    """How far the shoe rim wraps up the foot above the barefoot contact plane (glues sole and foot)."""
+    rubber_thickness: float = 0.004
+    """Outsole rubber layer (vertical) at the bottom of the sole, the heel tip and the platform."""
+    rubber_density: float = 1100.0
+    midsole_density: float = 200.0
+    heel_density: float = 1050.0
+    density_mode: str = "unified"
+    """``unified``: one density for the merged foot+shoe (paper; default: the density that gives the barefoot
+    mesh the MJCF foot mass). ``per_material``: MJCF foot inertial + shoe parts at their own densities."""
+    unified_density: float | None = None
+    """Override of the unified density [kg/m^3]."""
+    sphere_radius: float = 0.005
+    sphere_inset: float = 0.008
+    """Distance of the sphere centres from the outsole's edge."""
+    sole_contact: SoleContact | None = None
+    """Optional sole compliance (off by default)."""
+    hull_max_vertices: int = 64
+    """Vertex budget of ``collision_hull`` (0: the full convex hull, ~300-1300 vertices)."""
+
+    def __post_init__(self):
+        def bad(name: str, why: str):
+            raise ValueError(f"FootwearParams.{name}={getattr(self, name)!r}: {why}")
+
+        if not isinstance(self.name, str) or not self.name or not self.name.replace("_", "").replace("-", "").isalnum():
+            bad("name", "must be a non-empty name of letters, digits, '_' or '-'")
+        if self.density_mode not in DENSITY_MODES:
+            bad("density_mode", f"must be one of {DENSITY_MODES}")
+        if self.sole_contact is not None and not isinstance(self.sole_contact, SoleContact):
+            bad("sole_contact", "must be a SoleContact or None")
+        for f in dataclasses.fields(self):
+            v = getattr(self, f.name)
+            if isinstance(v, float) and not np.isfinite(v):
+                bad(f.name, "must be finite")
+        for name in ("rubber_density", "midsole_density", "heel_density", "sphere_radius"):
+            if getattr(self, name) <= 0:
+                bad(name, "must be positive")
+        if self.unified_density is not None and not self.unified_density > 0:
+            bad("unified_density", "must be positive or None")
+        if not isinstance(self.hull_max_vertices, int) or not (self.hull_max_vertices == 0 or 8 <= self.hull_max_vertices <= 4096):
+            bad("hull_max_vertices", "must be 0 (full hull) or an integer in [8, 4096]")
+        if self.sphere_radius > 0.02:
+            bad("sphere_radius", "must be <= 0.02 m")
+        if self.barefoot:
+            return
+        foot_length = geo.FOOT_X_RANGE[1] - geo.FOOT_X_RANGE[0]
+        for name in ("outsole_length", "outsole_width", "heel_width", "forefoot_length", "heel_tip_length",
+                     "heel_tip_width", "heel_top_length", "heel_top_width"):  # fmt: skip
+            if getattr(self, name) <= 0:
+                bad(name, "must be positive")
+        for name in ("toe_spring", "heel_height", "rear_margin", "upper_height", "rubber_thickness"):
+            if getattr(self, name) < 0:
+                bad(name, "must not be negative")
+        if self.outsole_thickness < 0:
+            bad("outsole_thickness", "must not be negative")
+        if self.rear_margin < MIN_WALL:
+            bad("rear_margin", f"must be >= {MIN_WALL} m (outsole behind the foot's heel)")
+        if self.outsole_length < foot_length + self.rear_margin + MIN_WALL:
+            bad("outsole_length", f"too short for the {foot_length:.3f} m G1 foot plate "
+                                  f"(needs >= {foot_length + self.rear_margin + MIN_WALL:.3f} m)")  # fmt: skip
+        if self.outsole_width < 2 * (geo.FOOT_HALF_WIDTH + MIN_WALL):
+            bad("outsole_width", f"too narrow for the G1 foot plate (needs >= {2 * (geo.FOOT_HALF_WIDTH + MIN_WALL):.3f} m)")
+        if self.heel_width < 2 * (geo.FOOT_HEEL_HALF_WIDTH + MIN_WALL) or self.heel_width > self.outsole_width:
+            bad("heel_width", f"must lie in [{2 * (geo.FOOT_HEEL_HALF_WIDTH + MIN_WALL):.3f}, outsole_width] m")
+        if not 0.5 * self.heel_width <= self.forefoot_length <= self.outsole_length - self.heel_width:
+            bad("forefoot_length", "must lie in [heel_width / 2, outsole_length - heel_width]")
+        x_front = self.x_rear + self.outsole_length
+        if not 0.06 <= self.toe_spring_start <= geo.FOOT_X_RANGE[1] - self.sphere_radius:
+            bad("toe_spring_start", f"must lie in [0.06, {geo.FOOT_X_RANGE[1] - self.sphere_radius:.3f}] m (under the forefoot)")
+        plate_tip_lift = float(geo.toe_spring_lift(geo.FOOT_X_RANGE[1], self.toe_spring_start, x_front, self.toe_spring))
+        sole_under_foot = self.outsole_thickness if self.heel_height == 0 else self.heel_height
+        if self.outsole_thickness < MIN_SOLE + (geo.BAREFOOT_CONTACT_Z - geo.FOOT_SOLE_Z):
+            bad("outsole_thickness", f"must be >= {MIN_SOLE + geo.BAREFOOT_CONTACT_Z - geo.FOOT_SOLE_Z:.4f} m "
+                                     "(the foot plate reaches 0.4 mm below the barefoot contact plane)")  # fmt: skip
+        if self.outsole_thickness > 0.06:
+            bad("outsole_thickness", "must be <= 0.06 m (use heel_height for a taller heel)")
+        if sole_under_foot - plate_tip_lift - (geo.BAREFOOT_CONTACT_Z - geo.FOOT_SOLE_Z) < MIN_SOLE:
+            bad("toe_spring", f"too large: less than {MIN_SOLE} m of sole would remain under the foot's toe")
+        top_at_toe = self.upper_height + sole_under_foot if self.heel_height == 0 else self.heel_height - self.outsole_thickness
+        if top_at_toe - self.toe_spring < MIN_SOLE:
+            bad("toe_spring", "too large: the sole would vanish at the toe tip")
+        if self.upper_height < geo.BAREFOOT_CONTACT_Z - geo.FOOT_SOLE_Z + OVERLAP:
+            bad("upper_height", "must be >= 0.001 m so that the rim grips the foot plate")
+        if self.upper_height > 0.05:
+            bad("upper_height", "must be <= 0.05 m (a solid rim, not a boot)")
+        if self.heel_height == 0:
+            if self.rubber_thickness > self.outsole_thickness:
+                bad("rubber_thickness", "must be <= outsole_thickness")
+            return
+        # heeled shoe
+        if self.heel_height < self.outsole_thickness + 0.01:
+            bad("heel_height", "must be 0 (flat sole) or >= outsole_thickness + 0.01 m")
+        if self.heel_height > 0.45 * self.outsole_length:
+            bad("heel_height", f"taller than the shoe allows: at most 0.45 * outsole_length = "
+                               f"{0.45 * self.outsole_length:.3f} m")  # fmt: skip
+        if self.heel_tip_length > self.heel_top_length:
+            bad("heel_tip_length", "must be <= heel_top_length")
+        if self.heel_tip_width > self.heel_top_width:
+            bad("heel_tip_width", "must be <= heel_top_width")
+        if self.heel_tip_length < 0.004 or self.heel_tip_width < 0.004:
+            bad("heel_tip_length" if self.heel_tip_length < 0.004 else "heel_tip_width", "must be >= 0.004 m")
+        if self.heel_x - 0.5 * self.heel_top_length < self.x_rear + MIN_WALL:
+            bad("heel_x", "the heel post would stick out behind the outsole")
+        if self.platform_start < self.heel_x + 0.5 * self.heel_top_length + 0.01:
+            bad("platform_start", "must lie >= 0.01 m in front of the heel post (open arch)")
+        if self.platform_start > self.toe_spring_start - self.sphere_inset:
+            bad("platform_start", "must lie behind toe_spring_start - sphere_inset (the platform carries the ball)")
+        if self.rubber_thickness > self.heel_height - self.outsole_thickness - self.toe_spring - MIN_SOLE:
+            bad("rubber_thickness", "thicker than the platform")
+
+    @property
+    def x_rear(self) -> float:
+        """x of the outsole's heel edge [m]."""
+        return geo.FOOT_X_RANGE[0] - self.rear_margin
+
+    @property
+    def sole_drop(self) -> float:
+        """How far the contact plane lies below the barefoot contact plane [m]."""
+        if self.barefoot:
+            return 0.0
+        return self.heel_height if self.heel_height > 0 else self.outsole_thickness
+
+    def key(self) -> str:
+        """Short stable hash of all fields (file names, caches)."""
+        blob = json.dumps(dataclasses.asdict(self), sort_keys=True, default=str)
+        return hashlib.sha256(blob.encode()).hexdigest()[:10]
+
+
+FOOTWEAR_PRESETS: dict[str, FootwearParams] = {
+    "barefoot": FootwearParams(name="barefoot", barefoot=True),
+    # Vulcanised skate shoe: flat gum-rubber sole ~10 mm, wide, tall foxing, little toe spring.
+    "skate_shoe": FootwearParams(
+        name="skate_shoe", outsole_length=0.235, outsole_width=0.100, heel_width=0.082, outsole_thickness=0.010,
+        toe_spring=0.004, upper_height=0.010, rubber_thickness=0.006, rubber_density=1150.0, midsole_density=400.0,
+    ),
+    # Athletic sneaker: EVA midsole, heel stack 28 / forefoot 19 mm -> 24 mm under the level G1 foot, toe spring 15 mm.
+    "sneaker": FootwearParams(
+        name="sneaker", outsole_length=0.235, outsole_width=0.092, heel_width=0.075, outsole_thickness=0.024,
+        toe_spring=0.015, rubber_thickness=0.003, rubber_density=1100.0, midsole_density=200.0,
+    ),
+    # Pump with a 7.5 cm heel and a 1 cm^2 tip; the heel lifts the whole flat foot (forefoot platform).
+    "high_heel": FootwearParams(
+        name="high_heel", outsole_length=0.235, outsole_width=0.088, heel_width=0.068, outsole_thickness=0.006,
+        toe_spring=0.008, heel_height=0.075, heel_tip_length=0.010, heel_tip_width=0.010, heel_top_length=0.030,
+        heel_top_width=0.028, heel_x=-0.042, platform_start=0.050, rubber_thickness=0.004, rubber_density=1200.0,
+        midsole_density=300.0, heel_density=1050.0,
+    ),
+}  # fmt: skip
+"""The paper's footwear conditions. Dimensions, sources and estimates: ``assets/README.md``."""
+
+SOLE_CONTACT_ESTIMATES: dict[str, SoleContact] = {
+    # k = E A / h over a 30 cm^2 heel-strike patch (1 cm^2 for the heel tip), c = 2 zeta sqrt(k m), zeta 0.3, m 2 kg.
+    "skate_shoe": SoleContact(stiffness=1.65e6, damping=1.09e3),  # gum rubber E 5.5 MPa, 10 mm
+    "sneaker": SoleContact(stiffness=3.4e5, damping=4.9e2),  # EVA E 2.75 MPa, 24 mm
+    "high_heel": SoleContact(stiffness=6.0e5, damping=6.6e2),  # top lift E 30 MPa, 1 cm^2, 5 mm
+}  # fmt: skip
+"""Rough per-shoe compliance (estimates, not measured); opt in with ``replace(params, sole_contact=...)``."""
+
+
+@dataclass(frozen=True, eq=False)
+class FootwearAsset:
+    """One foot link with its shoe, ready for the simulator. Arrays are read-only; do not edit the meshes.
+
+    Attributes:
+        name: preset (or custom) name.
+        side: ``"left"`` or ``"right"``.
+        params: the parameters it was built from.
+        mesh: merged foot+shoe, watertight, ankle-roll-link frame [m].
+        shoe_mesh: the shoe's material only (merged minus foot), or None for barefoot.
+        mass: link mass [kg].
+        com: (3,) centre of mass [m], link frame.
+        inertia: (3, 3) inertia about the COM [kg m^2], link axes.
+        sole_drop: contact plane below the barefoot one [m]; the sim raises the initial pelvis by this.
+        contact_plane_z: z of the ground-contact plane in the link frame [m] (= -0.035 - sole_drop).
+        collision_spheres: (NUM_SPHERES, 4) x, y, z, radius [m], rows as SPHERE_ROLES.
+        collision_hull: convex hull of the merged mesh above the contact plane (alternative collision shape).
+        contact: optional sole compliance, or None.
+        part_masses: mass per part [kg] (``foot``, ``shoe`` or ``outsole``/``midsole``/``heel``).
+    """
+
+    name: str
+    side: str
+    params: FootwearParams
+    mesh: trimesh.Trimesh
+    shoe_mesh: trimesh.Trimesh | None
+    mass: float
+    com: np.ndarray
+    inertia: np.ndarray
+    sole_drop: float
+    contact_plane_z: float
+    collision_spheres: np.ndarray
+    collision_hull: trimesh.Trimesh
+    contact: SoleContact | None
+    part_masses: dict[str, float] = field(default_factory=dict)
+
+    @property
+    def body_name(self) -> str:
+        return f"{self.side}_ankle_roll_link"
+
+
+def build_footwear(footwear: str | FootwearParams, side: str = "left", *, mjcf_path: str | None = None) -> FootwearAsset:
+    """Build (or fetch from the in-memory cache) the foot+shoe link of one side.
+
+    Args:
+        footwear: a preset name of :data:`FOOTWEAR_PRESETS` or a :class:`FootwearParams`.
+        side: ``"left"`` or ``"right"``.
+        mjcf_path: G1 MJCF whose foot mesh and inertial are used (default: menagerie g1.xml).
+
+    Raises:
+        ValueError: unknown preset or side, parameters that do not fit the G1 foot, or a non-watertight result.
+    """
+    if isinstance(footwear, str):
+        if footwear not in FOOTWEAR_PRESETS:
+            raise ValueError(f"unknown footwear {footwear!r}; presets: {sorted(FOOTWEAR_PRESETS)}")
+        footwear = FOOTWEAR_PRESETS[footwear]
+    if not isinstance(footwear, FootwearParams):
+        raise ValueError(f"footwear must be a preset name or FootwearParams, got {type(footwear).__name__}")
+    if side not in ("left", "right"):
+        raise ValueError(f"side must be 'left' or 'right', got {side!r}")
+    return _build(footwear, side, None if mjcf_path is None else str(mjcf_path))
+
+
+@lru_cache(maxsize=32)
+def _build(params: FootwearParams, side: str, mjcf_path: str | None) -> FootwearAsset:
+    foot = geo.foot_mesh(side, mjcf_path)
+    foot_solid = geo.to_manifold(foot)
+    z_contact = geo.BAREFOOT_CONTACT_Z - params.sole_drop
+    if params.barefoot:
+        merged, shoe_mesh, parts = foot, None, {}
+    else:
+        outline = _checked_outline(params, foot)
+        parts = _shoe_parts(params, outline, z_contact)
+        merged = geo.mesh_union([foot_solid, *parts.values()])
+        if not (merged.is_watertight and merged.is_winding_consistent and merged.volume > 0):
+            raise ValueError(f"footwear {params.name!r}: the merged foot+shoe mesh is not watertight")
+        if len(geo.shells(merged)) != len(geo.shells(foot)):
+            raise ValueError(f"footwear {params.name!r}: the shoe does not form one solid with the foot (a gap)")
+        shoe_mesh = geo.to_trimesh(geo.to_manifold(merged) - foot_solid)
+    mass_props, part_masses = _mass_properties(params, side, mjcf_path, foot, merged, parts, outline_z=z_contact)
+    spheres = _spheres(params, z_contact)
+    hull_src = geo.to_manifold(merged)
+    if merged.bounds[0, 2] < z_contact - 1e-9:  # barefoot: the plate reaches 0.4 mm below the sphere plane
+        hull_src = hull_src.trim_by_plane((0.0, 0.0, 1.0), z_contact)
+    hull = geo.reduced_hull(hull_src, z_contact, params.hull_max_vertices)
+    spheres.setflags(write=False)
+    return FootwearAsset(
+        name=params.name, side=side, params=params, mesh=merged, shoe_mesh=shoe_mesh, mass=mass_props.mass,
+        com=mass_props.com, inertia=mass_props.inertia, sole_drop=params.sole_drop, contact_plane_z=z_contact,
+        collision_spheres=spheres, collision_hull=hull, contact=params.sole_contact, part_masses=part_masses,
+    )  # fmt: skip
+
+
+def _outline(params: FootwearParams) -> np.ndarray:
+    return geo.footprint_outline(params.x_rear, params.outsole_length, params.outsole_width, params.heel_width,
+                                 params.forefoot_length)  # fmt: skip
+
+
+def _checked_outline(params: FootwearParams, foot: trimesh.Trimesh) -> np.ndarray:
+    """The outsole outline, after checking that the foot plate fits inside it with MIN_WALL to spare."""
+    outline = _outline(params)
+    inner = manifold3d.CrossSection([outline]).offset(-MIN_WALL, manifold3d.JoinType.Miter)
+    poly = np.asarray(inner.to_polygons()[0])
+    edges = np.roll(poly, -1, axis=0) - poly
+    for p in geo.foot_plate_outline(foot):
+        rel = p - poly
+        if np.any(edges[:, 0] * rel[:, 1] - edges[:, 1] * rel[:, 0] < 0):  # outside the convex CCW polygon
+            name = "outsole_length" if p[0] > 0.12 else ("heel_width" if p[0] < 0.0 else "outsole_width")
+            raise ValueError(f"FootwearParams.{name}: the G1 foot plate point ({p[0]:.4f}, {p[1]:.4f}) m lies "
+                             f"outside the outsole (or within {MIN_WALL} m of its edge); enlarge {name}")  # fmt: skip
+    return outline
+
+
+def _shoe_parts(params: FootwearParams, outline: np.ndarray, z_contact: float) -> dict[str, manifold3d.Manifold]:
+    """The shoe's solids by part: ``sole`` (flat shoe) or ``plate``, ``platform``, ``heel`` (heeled shoe)."""
+    x_rear, x_front = params.x_rear, params.x_rear + params.outsole_length
+    z_top = geo.BAREFOOT_CONTACT_Z + params.upper_height
+    half_span = params.outsole_width
+    # profiles are built relative to the contact plane (cross-sections are float32) and moved there in float64
+    profile = geo.side_profile_solid(
+        geo.sole_profile(x_rear, x_front, 0.0, z_top - z_contact, params.toe_spring_start, params.toe_spring),
+        half_span,
+    ).translate((0.0, 0.0, z_contact))
+    if params.heel_height == 0:
+        return {"sole": geo.prism(outline, z_contact - 0.001, z_top) ^ profile}
+    z_plate = geo.BAREFOOT_CONTACT_Z - params.outsole_thickness
+    plate = geo.prism(outline, z_plate, z_top)
+    front = np.array([[params.platform_start, -half_span], [x_front + 0.01, -half_span],
+                      [x_front + 0.01, half_span], [params.platform_start, half_span]])  # fmt: skip
+    fore_outline = np.asarray(
+        (manifold3d.CrossSection([outline]) ^ manifold3d.CrossSection([front])).to_polygons()[0], dtype=np.float64
+    )
+    platform = geo.prism(fore_outline, z_contact - 0.001, z_plate + OVERLAP) ^ profile
+    heel = geo.frustum((params.heel_x, 0.0), (params.heel_tip_length, params.heel_tip_width), (params.heel_x, 0.0),
+                       (params.heel_top_length, params.heel_top_width), z_contact, z_plate + OVERLAP)  # fmt: skip
+    return {"plate": plate, "platform": platform, "heel": heel}
+
+
+def _mass_properties(
+    params: FootwearParams, side: str, mjcf_path: str | None, foot: trimesh.Trimesh, merged: trimesh.Trimesh,
+    parts: dict[str, manifold3d.Manifold], outline_z: float,
+) -> tuple[MassProperties, dict[str, float]]:  # fmt: skip
+    foot_mjcf = mjcf_body_inertial(f"{side}_ankle_roll_link", mjcf_path)
+    if params.density_mode == "unified":
+        density = params.unified_density or foot_mjcf.mass / foot.volume
+        props = mesh_mass_properties(merged, density)
+        masses = {"foot": density * foot.volume}
+        if not params.barefoot:
+            masses["shoe"] = props.mass - masses["foot"]
+        return props, masses
+    if params.barefoot:
+        return foot_mjcf, {"foot": foot_mjcf.mass}
+    # per material: shoe material = shoe parts minus the foot, split into rubber (bottom layer), heel, midsole
+    foot_solid = geo.to_manifold(foot)
+    shoe_only = geo.union(list(parts.values())) - foot_solid
+    x_rear, x_front = params.x_rear, params.x_rear + params.outsole_length
+    above = geo.side_profile_solid(
+        geo.sole_profile(x_rear, x_front, 0.0, 1.0, params.toe_spring_start, params.toe_spring), params.outsole_width
+    ).translate((0.0, 0.0, outline_z + params.rubber_thickness))
+    rubber = shoe_only - above
+    rest = shoe_only ^ above
+    heel = (rest ^ parts["heel"]) if "heel" in parts else manifold3d.Manifold()
+    midsole = rest - heel if "heel" in parts else rest
+    pieces = [foot_mjcf]
+    masses = {"foot": foot_mjcf.mass}
+    for name, solid, density in (("outsole", rubber, params.rubber_density), ("midsole", midsole, params.midsole_density),
+                                 ("heel", heel, params.heel_density)):  # fmt: skip
+        if solid.is_empty() or solid.volume() < geo.SLIVER_VOLUME:
+            continue
+        p = mesh_mass_properties(geo.to_trimesh(solid), density)
+        pieces.append(p)
+        masses[name] = p.mass
+    return combine(pieces), masses
+
+
+def _spheres(params: FootwearParams, z_contact: float) -> np.ndarray:
+    """(NUM_SPHERES, 4) collision spheres: rows as SPHERE_ROLES, lowest points on the contact plane."""
+    if params.barefoot:
+        return _BAREFOOT_SPHERES.copy()
+    outline = _outline(params)
+    r, inset = params.sphere_radius, params.sphere_inset
+    x_rear, x_front = params.x_rear, params.x_rear + params.outsole_length
+
+    def pair(x: float, y_frac: float = 1.0, lift: float = 0.0, radius: float = r) -> list[list[float]]:
+        y = max(0.0, y_frac * (geo.half_width_at(outline, x) - inset))
+        return [[x, y, z_contact + lift + radius, radius], [x, -y, z_contact + lift + radius, radius]]
+
+    x_ball = params.toe_spring_start
+    x_toe = x_front - inset - 0.004
+    toe_lift = float(geo.toe_spring_lift(x_toe, params.toe_spring_start, x_front, params.toe_spring))
+    ball = pair(x_ball)
+    toe = pair(x_toe, 0.5, toe_lift)
+    if params.heel_height == 0:
+        x_heel = x_rear + 0.5 * params.heel_width
+        heel = pair(x_heel)
+        aux = pair(x_rear + inset, 0.5)
+    else:  # two spheres in the heel tip, along x; the platform's rear edge as aux
+        rt = min(r, 0.5 * params.heel_tip_width, 0.25 * params.heel_tip_length)
+        dx = 0.5 * params.heel_tip_length - rt
+        heel = [[params.heel_x + dx, 0.0, z_contact + rt, rt], [params.heel_x - dx, 0.0, z_contact + rt, rt]]
+        aux = pair(params.platform_start + inset)
+    return np.asarray(heel + ball + toe + aux, dtype=np.float64)
