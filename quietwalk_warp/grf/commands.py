@@ -1,0 +1,153 @@
+"""CLI subcommands of the GRF PINN: ``train-grf``, ``eval-grf``, ``import-log``, ``grf-synth``.
+
+``register(subparsers)`` adds them to the ``quietwalk`` argparse parser; each sets ``func(args) -> int``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+
+def _train(args: argparse.Namespace) -> int:
+    from dataclasses import replace
+
+    from .data import load_dataset
+    from .evaluate import evaluate_checkpoint, format_table
+    from .train import GRFTrainConfig, train_ablation, train_grf
+
+    config = GRFTrainConfig(
+        epochs=args.epochs, batch_size=args.batch_size, seed=args.seed, device=args.device, label=args.label,
+        steps_per_epoch=args.steps_per_epoch, lr=args.lr,
+    )  # fmt: skip
+    if args.config:
+        overrides = json.loads(Path(args.config).read_text())
+        config = GRFTrainConfig.from_dict({**config.to_dict(), **overrides})
+        config = replace(config, device=args.device)
+    dataset = load_dataset(args.data)
+    out = Path(args.out)
+    if args.ablation:
+        results = train_ablation(dataset, out, config, resume=not args.no_resume)
+        checkpoints = {name: r.best_checkpoint for name, r in results.items()}
+    else:
+        result = train_grf(dataset, out, config, resume=not args.no_resume)
+        checkpoints = {"C1": result.best_checkpoint}
+        print(f"best epoch {result.best_epoch + 1}: val {config.select_by} {result.best_val:.4f} -> {result.best_checkpoint}")
+    if any(s.meta.get("split") == "test" for s in dataset.sessions):
+        evals = {name: evaluate_checkpoint(ckpt, dataset, device=args.device) for name, ckpt in checkpoints.items()}
+        print(format_table(evals))
+    return 0
+
+
+def _eval(args: argparse.Namespace) -> int:
+    from quietwalk_warp.io import atomic_write_json
+
+    from .data import load_dataset
+    from .evaluate import checkpoints_in, evaluate_checkpoint, format_table, plot_predictions
+
+    dataset = load_dataset(args.data)
+    results = {
+        name: evaluate_checkpoint(path, dataset, split=args.split, target=args.target, device=args.device)
+        for name, path in checkpoints_in(args.checkpoint).items()
+    }
+    print(format_table(results, per_mode=not args.no_per_mode))
+    if args.plots:
+        paths = plot_predictions(results, args.plots)
+        print(f"wrote {len(paths)} plot(s) to {args.plots}")
+    if args.json:
+        atomic_write_json(args.json, {name: r.to_dict() for name, r in results.items()})
+    return 0
+
+
+def _import_log(args: argparse.Namespace) -> int:
+    from .csv_log import import_log
+
+    meta = {k: v for k, v in {
+        "session": args.session, "footwear": args.footwear, "surface": args.surface, "motion_mode": args.motion_mode,
+        "controller": args.controller, "split": args.split,
+    }.items() if v is not None}  # fmt: skip
+    sid = import_log(
+        args.csv, args.out, rate_hz=args.rate, session_meta=meta, append=args.append,
+        allow_extra_columns=args.allow_extra_columns,
+    )  # fmt: skip
+    print(f"{args.csv} -> {args.out} (session {sid!r})")
+    return 0
+
+
+def _synth(args: argparse.Namespace) -> int:
+    from .synthetic import write_synthetic_dataset
+
+    write_synthetic_dataset(
+        args.out, num_sessions=args.sessions, num_test_sessions=args.test_sessions, steps=args.steps, seed=args.seed
+    )
+    print(f"wrote synthetic GRF dataset {args.out}")
+    return 0
+
+
+def register(subparsers) -> None:
+    """Add the GRF subcommands to an argparse ``subparsers`` object."""
+    p = subparsers.add_parser(
+        "train-grf", help="train the inverse-dynamics GRF PINN (Adam 1e-3, 200 epochs, H=6, best-val checkpoint)",
+        description="Train the GRF PINN on a dataset (docs/grf_dataset.md). Writes best.pt, last.pt (resumable), "
+        "config.json and history.json to --out; with --ablation trains C1..C5 into --out/C1..C5 with the same seed "
+        "and data. Prints Table I on the held-out (split='test') sessions if there are any.",
+    )  # fmt: skip
+    p.add_argument("data", help="dataset file (.h5)")
+    p.add_argument("--out", default="runs/grf", help="output folder (default runs/grf)")
+    p.add_argument("--epochs", type=int, default=200, help="training epochs (default 200)")
+    p.add_argument("--batch-size", type=int, default=256, help="windows per batch (default 256)")
+    p.add_argument("--lr", type=float, default=1e-3, help="Adam learning rate (default 1e-3)")
+    p.add_argument("--steps-per-epoch", type=int, default=None, help="batches per epoch (default: one pass)")
+    p.add_argument("--seed", type=int, default=0, help="seed of init and batch order (default 0)")
+    p.add_argument("--label", choices=("grf_insole", "grf"), default="grf_insole", help="target field (default grf_insole)")
+    p.add_argument("--config", default=None, help="JSON file overriding GRFTrainConfig fields (e.g. model, loss)")
+    p.add_argument("--ablation", action="store_true", help="train C1 full, C2 -grf, C3 -dyn, C4 -swing, C5 -smooth")
+    p.add_argument("--device", default="cpu", help="cpu or cuda:N (default cpu)")
+    p.add_argument("--no-resume", action="store_true", help="ignore an existing last.pt in --out")
+    p.set_defaults(func=_train)
+
+    p = subparsers.add_parser(
+        "eval-grf", help="Table I (per-foot RMSE, MAE, R2) of GRF checkpoints on the held-out set, and plots",
+        description="Evaluate a checkpoint (file, run folder, or ablation folder with C1..C5) on the dataset's "
+        "test sessions: overall and per motion mode; --plots writes predicted-vs-measured GRF plots.",
+    )  # fmt: skip
+    p.add_argument("checkpoint", help="best.pt, a run folder, or an ablation folder")
+    p.add_argument("data", help="dataset file (.h5)")
+    p.add_argument("--plots", default=None, help="folder for predicted-vs-measured PNGs")
+    p.add_argument("--split", default="test", choices=("test", "val", "train"), help="sessions to evaluate (default test)")
+    p.add_argument("--target", default=None, choices=("grf_insole", "grf"), help="compare against (default: training label)")
+    p.add_argument("--json", default=None, help="also write the metrics to this JSON file")
+    p.add_argument("--no-per-mode", action="store_true", help="only the overall rows")
+    p.add_argument("--device", default="cpu", help="cpu or cuda:N (default cpu)")
+    p.set_defaults(func=_eval)
+
+    p = subparsers.add_parser(
+        "import-log", help="convert a robot CSV log (named columns) into a GRF dataset session",
+        description="Columns: q_<joint>, qd_<joint>, [qdd_<joint>], base_ang_vel_x/y/z, projected_gravity_x/y/z, "
+        "grf_insole_left/right or insole_left_0..7/insole_right_0..7, [grf_left/right], [contact_left/right], "
+        "[command_vx/vy/yaw_rate], [time]; see docs/grf_dataset.md. Schema errors name the field and row.",
+    )  # fmt: skip
+    p.add_argument("csv", help="CSV log with a header row")
+    p.add_argument("out", help="dataset file to write (.h5)")
+    p.add_argument("--rate", type=float, default=50.0, help="log rate [Hz] (default 50)")
+    p.add_argument("--session", default=None, help="session id (default: CSV file stem)")
+    p.add_argument("--motion-mode", default=None, help="forward, lateral, backward, turn, ... (required)")
+    p.add_argument("--footwear", default=None, help="e.g. barefoot, sneaker")
+    p.add_argument("--surface", default=None, help="e.g. concrete, carpet")
+    p.add_argument("--controller", default=None, help="policy or controller name")
+    p.add_argument("--split", default=None, choices=("train", "val", "test", "auto"), help="split (default auto)")
+    p.add_argument("--append", action="store_true", help="add the session to an existing file")
+    p.add_argument("--allow-extra-columns", action="store_true", help="ignore unknown columns (listed in metadata)")
+    p.set_defaults(func=_import_log)
+
+    p = subparsers.add_parser(
+        "grf-synth", help="write a small synthetic GRF dataset (gait-like trajectories, centroidal GRF labels)",
+        description="For smoke tests without a simulator: see quietwalk_warp/grf/synthetic.py for what it models.",
+    )  # fmt: skip
+    p.add_argument("out", help="dataset file to write (.h5)")
+    p.add_argument("--sessions", type=int, default=8, help="train/val sessions (default 8)")
+    p.add_argument("--test-sessions", type=int, default=4, help="held-out test sessions (default 4)")
+    p.add_argument("--steps", type=int, default=300, help="50 Hz steps per session (default 300)")
+    p.add_argument("--seed", type=int, default=0, help="seed (default 0)")
+    p.set_defaults(func=_synth)

@@ -1,0 +1,161 @@
+"""Kolmogorov-Arnold network layers: learnable cubic B-splines on a uniform grid plus a SiLU base path.
+
+Each edge (input i -> output o) carries phi_oi(x) = w_base[o, i] * silu(x) + sum_j c[o, i, j] * B_j(x), where B_j
+are the ``grid_size + spline_order`` B-spline bases of order ``spline_order`` on a uniform knot vector over
+``grid_range`` (extended by ``spline_order`` knots on each side, as efficient-kan does). Output o is the sum of its
+edges. Evaluation is batched: all bases of all inputs are computed at once by the Cox-de Boor recursion as a
+(B, in, G + k) tensor, then one matmul with the (in * (G + k), out) coefficient matrix.
+
+Inside ``grid_range`` the bases sum to one; they fall smoothly (C^{k-1}) to zero within ``k`` knot spacings
+outside it, beyond which only the SiLU path remains. :class:`KAN` therefore LayerNorms every hidden activation,
+and expects its inputs already standardised (its optional ``input_shift``/``input_scale`` buffers do that).
+All operations support reverse- and forward-mode autograd (``torch.func.jvp``), and double backward.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import torch
+from torch import nn
+
+
+def uniform_knots(grid_size: int, spline_order: int, grid_range: tuple[float, float]) -> torch.Tensor:
+    """Uniform knot vector, shape (grid_size + 2 * spline_order + 1,), float64."""
+    lo, hi = grid_range
+    h = (hi - lo) / grid_size
+    return lo + h * torch.arange(-spline_order, grid_size + spline_order + 1, dtype=torch.float64)
+
+
+def bspline_bases(x: torch.Tensor, knots: torch.Tensor, spline_order: int) -> torch.Tensor:
+    """All B-spline bases of order ``spline_order`` at ``x`` by the Cox-de Boor recursion.
+
+    Args:
+        x: any shape (...), the evaluation points.
+        knots: shape (K,), non-decreasing, same dtype/device as ``x``.
+        spline_order: polynomial degree k (3 = cubic).
+
+    Returns:
+        Shape (..., K - 1 - k): B_j(x) for j = 0 .. K - k - 2.
+    """
+    x = x.unsqueeze(-1)
+    bases = ((x >= knots[:-1]) & (x < knots[1:])).to(x.dtype)
+    for k in range(1, spline_order + 1):
+        left = (x - knots[: -(k + 1)]) / (knots[k:-1] - knots[: -(k + 1)]) * bases[..., :-1]
+        right = (knots[k + 1 :] - x) / (knots[k + 1 :] - knots[1:-k]) * bases[..., 1:]
+        bases = left + right
+    return bases
+
+
+class KANLayer(nn.Module):
+    """One KAN layer: ``in_features`` -> ``out_features`` through learnable per-edge functions.
+
+    Args:
+        in_features: input width.
+        out_features: output width.
+        grid_size: number of grid intervals G over ``grid_range``.
+        spline_order: B-spline degree k (3 = cubic).
+        grid_range: (lo, hi) of the grid in input units; inputs should mostly lie inside.
+        spline_init_scale: standard deviation of the initial spline coefficients.
+        base_init: "kaiming" (default) or "zero" for the SiLU path weights.
+    """
+
+    def __init__(
+        self,
+        in_features: int,
+        out_features: int,
+        *,
+        grid_size: int = 5,
+        spline_order: int = 3,
+        grid_range: tuple[float, float] = (-2.0, 2.0),
+        spline_init_scale: float = 0.1,
+        base_init: str = "kaiming",
+    ):
+        super().__init__()
+        if in_features < 1 or out_features < 1:
+            raise ValueError(f"KANLayer: in_features and out_features must be >= 1, got {in_features}, {out_features}")
+        if grid_size < 1:
+            raise ValueError(f"KANLayer: grid_size must be >= 1, got {grid_size}")
+        if spline_order < 0:
+            raise ValueError(f"KANLayer: spline_order must be >= 0, got {spline_order}")
+        if not grid_range[1] > grid_range[0]:
+            raise ValueError(f"KANLayer: grid_range must be (lo, hi) with hi > lo, got {grid_range}")
+        if base_init not in ("kaiming", "zero"):
+            raise ValueError(f"KANLayer: base_init must be 'kaiming' or 'zero', got {base_init!r}")
+        self.in_features = in_features
+        self.out_features = out_features
+        self.grid_size = grid_size
+        self.spline_order = spline_order
+        self.grid_range = (float(grid_range[0]), float(grid_range[1]))
+        self.num_bases = grid_size + spline_order
+        self.register_buffer("knots", uniform_knots(grid_size, spline_order, self.grid_range).float())
+        self.base_weight = nn.Parameter(torch.empty(out_features, in_features))
+        self.spline_weight = nn.Parameter(torch.empty(out_features, in_features, self.num_bases))
+        if base_init == "kaiming":
+            nn.init.kaiming_uniform_(self.base_weight, a=5**0.5)
+        else:
+            nn.init.zeros_(self.base_weight)
+        nn.init.normal_(self.spline_weight, std=spline_init_scale / (in_features**0.5))
+
+    def bases(self, x: torch.Tensor) -> torch.Tensor:
+        """B-spline bases of each input, shape (..., in_features, grid_size + spline_order)."""
+        return bspline_bases(x, self.knots.to(x.dtype), self.spline_order)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        """Map (..., in_features) -> (..., out_features)."""
+        if x.shape[-1] != self.in_features:
+            raise ValueError(f"KANLayer: expected last dim {self.in_features}, got {tuple(x.shape)}")
+        lead = x.shape[:-1]
+        x2 = x.reshape(-1, self.in_features)
+        base = nn.functional.linear(nn.functional.silu(x2), self.base_weight)
+        spline = self.bases(x2).reshape(x2.shape[0], -1) @ self.spline_weight.reshape(self.out_features, -1).t()
+        return (base + spline).reshape(*lead, self.out_features)
+
+    def extra_repr(self) -> str:
+        return (
+            f"in_features={self.in_features}, out_features={self.out_features}, grid_size={self.grid_size}, "
+            f"spline_order={self.spline_order}, grid_range={self.grid_range}"
+        )
+
+
+class KAN(nn.Module):
+    """A stack of :class:`KANLayer` with LayerNorm (no affine) before every layer but the first.
+
+    Inputs are standardised first by ``(x - input_shift) / input_scale`` (buffers, identity by default; set them
+    from training-data statistics with :meth:`set_input_stats`) so they land inside the grid.
+
+    Args:
+        widths: layer widths, input first, e.g. (29, 64, 435).
+        final_init_scale: multiplies the last layer's initial weights (small => near-zero initial output).
+        **layer_kwargs: passed to every :class:`KANLayer` (grid_size, spline_order, grid_range, ...).
+    """
+
+    def __init__(self, widths: Sequence[int], *, final_init_scale: float = 1.0, **layer_kwargs):
+        super().__init__()
+        widths = tuple(int(w) for w in widths)
+        if len(widths) < 2:
+            raise ValueError(f"KAN: widths needs at least (in, out), got {widths}")
+        self.widths = widths
+        self.layers = nn.ModuleList(KANLayer(a, b, **layer_kwargs) for a, b in zip(widths[:-1], widths[1:]))
+        self.norms = nn.ModuleList(nn.LayerNorm(w, elementwise_affine=False) for w in widths[1:-1])
+        with torch.no_grad():
+            self.layers[-1].base_weight.mul_(final_init_scale)
+            self.layers[-1].spline_weight.mul_(final_init_scale)
+        self.register_buffer("input_shift", torch.zeros(widths[0]))
+        self.register_buffer("input_scale", torch.ones(widths[0]))
+
+    def set_input_stats(self, mean: torch.Tensor, std: torch.Tensor, min_std: float = 1e-3) -> None:
+        """Standardise inputs by these statistics (shape (in,) each); ``std`` is floored at ``min_std``."""
+        if mean.shape != (self.widths[0],) or std.shape != (self.widths[0],):
+            raise ValueError(f"KAN.set_input_stats: expected shapes ({self.widths[0]},), got {mean.shape}, {std.shape}")
+        self.input_shift.copy_(mean)
+        self.input_scale.copy_(std.clamp_min(min_std))
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        """Map (..., widths[0]) -> (..., widths[-1])."""
+        h = (x - self.input_shift) / self.input_scale
+        for i, layer in enumerate(self.layers):
+            if i > 0:
+                h = self.norms[i - 1](h)
+            h = layer(h)
+        return h

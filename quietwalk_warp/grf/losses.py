@@ -1,0 +1,112 @@
+"""Training loss of the GRF PINN (paper Sec. III-A) and the ablation configurations C1-C5 (paper Table I).
+
+    L = w_grf L_grf + w_dyn L_dyn + w_swing L_swing + w_smooth L_smooth
+
+per sample and frame of the window, averaged over samples and frames (norms over feet / joints as in the paper):
+
+    L_grf    = || f~_pred - f~_gt ||^2                      f~ = (f - mu_f) / sigma_f, (mu_f, sigma_f) per foot, train set
+    L_dyn    = || (tau_c - J_n^T f_pred) / tau_max ||^2     residual per joint divided by its effort limit [N m]
+    L_swing  = || (1 - c) . (f~_pred - 0~) ||^2             c = f_gt > contact_threshold_n, 0~ = (0 - mu_f) / sigma_f
+    L_smooth = 1/(H-1) sum_{t=2..H} || f_pred(t) - f_pred(t-1) ||^2 / sigma_f^2
+
+Two documented scalings of the paper's terms (each a fixed positive rescaling, i.e. a reparametrised weight):
+L_dyn divides each joint's residual by its effort limit (hip 88/139, knee 139, ankle 50, wrist 5 N m) so that one
+weight balances all joints; L_smooth divides by sigma_f^2 (``normalise_smooth``; False gives the paper's N^2
+units, equivalent to w_smooth' = w_smooth / sigma_f^2). For H = 1, L_smooth = 0.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+
+import torch
+
+from .model import GRFOutput
+
+
+@dataclass
+class LossWeights:
+    """Weights of the four loss terms (ours; the paper does not state its values)."""
+
+    grf: float = 1.0
+    dyn: float = 1.0
+    swing: float = 1.0
+    smooth: float = 0.1
+
+    def __post_init__(self):
+        for name in ("grf", "dyn", "swing", "smooth"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and value >= 0):
+                raise ValueError(f"LossWeights.{name}: must be a number >= 0, got {value!r}")
+        if self.grf == self.dyn == self.swing == self.smooth == 0:
+            raise ValueError("LossWeights: all weights are zero")
+
+
+@dataclass
+class LossConfig:
+    """Loss options. ``contact_threshold_n`` [N] makes the swing mask from the ground-truth GRF."""
+
+    weights: LossWeights = field(default_factory=LossWeights)
+    contact_threshold_n: float = 20.0
+    normalise_smooth: bool = True
+
+    def __post_init__(self):
+        if isinstance(self.weights, dict):
+            self.weights = LossWeights(**self.weights)
+        if not self.contact_threshold_n >= 0:
+            raise ValueError(f"LossConfig.contact_threshold_n: must be >= 0, got {self.contact_threshold_n}")
+
+
+def ablation_weights(name: str, base: LossWeights | None = None) -> LossWeights:
+    """Weights of ablation config ``name``: C1 full, C2 w/o L_grf, C3 w/o L_dyn, C4 w/o L_swing, C5 w/o L_smooth."""
+    base = base or LossWeights()
+    drop = {"C1": None, "C2": "grf", "C3": "dyn", "C4": "swing", "C5": "smooth"}
+    if name not in drop:
+        raise ValueError(f"ablation: unknown config {name!r}, expected one of {sorted(drop)}")
+    return base if drop[name] is None else replace(base, **{drop[name]: 0.0})
+
+
+ABLATIONS = ("C1", "C2", "C3", "C4", "C5")
+ABLATION_LABELS = {"C1": "C1 (full)", "C2": "C2 (-grf)", "C3": "C3 (-dyn)", "C4": "C4 (-swing)", "C5": "C5 (-smooth)"}
+
+
+def grf_pinn_loss(
+    out: GRFOutput,
+    target: torch.Tensor,
+    *,
+    force_mean: torch.Tensor,
+    force_std: torch.Tensor,
+    effort_limit: torch.Tensor,
+    config: LossConfig,
+) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
+    """Total loss and its unweighted terms.
+
+    Args:
+        out: model output for H' frames, force (B, H', 2), tau_c (B, H', n), jacobian (B, H', 2, n).
+        target: ground-truth GRF (B, H', 2) [N].
+        force_mean, force_std: (2,) [N] train-set statistics.
+        effort_limit: (n,) [N m].
+
+    Returns:
+        (total, {"grf", "dyn", "swing", "smooth"}), scalars; unused terms are still computed for logging.
+    """
+    if target.shape != out.force.shape:
+        raise ValueError(f"grf_pinn_loss: target shape {tuple(target.shape)} != prediction {tuple(out.force.shape)}")
+    w = config.weights
+    pred_n = (out.force - force_mean) / force_std
+    gt_n = (target - force_mean) / force_std
+    zero_n = (0.0 - force_mean) / force_std
+    l_grf = (pred_n - gt_n).square().sum(-1).mean()
+    residual = out.tau_c - torch.einsum("bhfn,bhf->bhn", out.jacobian, out.force)
+    l_dyn = (residual / effort_limit).square().sum(-1).mean()
+    swing = (target <= config.contact_threshold_n).to(pred_n.dtype)
+    l_swing = (swing * (pred_n - zero_n)).square().sum(-1).mean()
+    if out.force.shape[1] > 1:
+        diff = out.force[:, 1:] - out.force[:, :-1]
+        if config.normalise_smooth:
+            diff = diff / force_std
+        l_smooth = diff.square().sum(-1).mean()
+    else:
+        l_smooth = out.force.new_zeros(())
+    total = w.grf * l_grf + w.dyn * l_dyn + w.swing * l_swing + w.smooth * l_smooth
+    return total, {"grf": l_grf, "dyn": l_dyn, "swing": l_swing, "smooth": l_smooth}

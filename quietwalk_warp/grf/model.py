@@ -1,0 +1,241 @@
+"""The inverse-dynamics GRF PINN (paper Sec. III-A).
+
+Per frame t of an H-frame window of proprioception x_t = [q, qd, qdd, base_ang_vel, projected_gravity] (93 values):
+
+    M qdd, C qd   from DynamicsKAN (M(q) = D (L L^T + eps I) D, Christoffel/jvp form, see dynamics.py)
+    G             = dV/dq from PotentialKAN(q, projected gravity)
+    tau_eff       from the Sequence-Net over frames <= t of the window (causal), scaled by the effort limits
+    tau_c         = M qdd + C qd + G - tau_eff                                       [N m]
+    J_n           vertical sole-centre Jacobian from (q, projected gravity)          [m/rad] (Warp kernel)
+    f             = max((J_n J_n^T + lambda^2 I)^-1 J_n tau_c, 0)                    [N] (Warp DLS kernel)
+
+During training the clamp is the smooth softplus(beta f) / beta (``train_smooth_beta``) so negative predictions
+still get gradients; evaluation and deployment use the hard max.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+from torch import nn
+
+from .data import FEATURE_SLICES, NUM_FEATURES, NUM_JOINTS
+from .dynamics import DynamicsKAN, PotentialKAN
+
+SEQUENCE_NETS = ("tcn", "gru")
+
+
+@dataclass
+class GRFModelConfig:
+    """Architecture of :class:`GRFPINN`. Widths are hidden layers; all values validated eagerly."""
+
+    history: int = 6
+    """H, frames per window (50 Hz)."""
+    dynamics_hidden: tuple[int, ...] = (64,)
+    potential_hidden: tuple[int, ...] = (32,)
+    kan_grid_size: int = 5
+    kan_spline_order: int = 3
+    kan_grid_range: tuple[float, float] = (-2.0, 2.0)
+    mass_eps: float = 1e-2
+    """Relative diagonal regulariser of M inside the D scaling."""
+    potential_scale: float = 10.0
+    """V = potential_scale * KAN(q, g) [J]."""
+    kan_input_min_std: float = 0.1
+    """Floor [rad, 1] of the standard deviations that standardise the KAN inputs: dV/dq and dM/dq scale with
+    1/std, so near-constant joints (wrists in walking) must not blow them up."""
+    sequence_net: str = "tcn"
+    """"tcn" (causal temporal convolution) or "gru"."""
+    sequence_hidden: int = 128
+    sequence_layers: int = 2
+    sequence_kernel: int = 3
+    tau_eff_init_scale: float = 0.1
+    """Initial scale of tau_eff relative to the effort limits."""
+    dls_damping: float | None = None
+    """lambda [m] of the DLS projection; None: 0.1 x the median ||J_i|| over the training frames."""
+    train_smooth_beta: float | None = 0.1
+    """beta [1/N] of the smooth clamp used in training; None: hard max in training too."""
+
+    def __post_init__(self):
+        self.dynamics_hidden = tuple(int(w) for w in self.dynamics_hidden)
+        self.potential_hidden = tuple(int(w) for w in self.potential_hidden)
+        self.kan_grid_range = tuple(float(v) for v in self.kan_grid_range)
+        if self.history < 1:
+            raise ValueError(f"GRFModelConfig.history: must be >= 1, got {self.history}")
+        for name in ("dynamics_hidden", "potential_hidden"):
+            if any(w < 1 for w in getattr(self, name)):
+                raise ValueError(f"GRFModelConfig.{name}: widths must be >= 1, got {getattr(self, name)}")
+        for name in ("kan_grid_size", "sequence_hidden", "sequence_layers", "sequence_kernel"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"GRFModelConfig.{name}: must be >= 1, got {getattr(self, name)}")
+        if self.kan_spline_order < 0:
+            raise ValueError(f"GRFModelConfig.kan_spline_order: must be >= 0, got {self.kan_spline_order}")
+        if len(self.kan_grid_range) != 2 or not self.kan_grid_range[1] > self.kan_grid_range[0]:
+            raise ValueError(f"GRFModelConfig.kan_grid_range: need (lo, hi) with hi > lo, got {self.kan_grid_range}")
+        for name in ("mass_eps", "potential_scale", "tau_eff_init_scale", "kan_input_min_std"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"GRFModelConfig.{name}: must be > 0, got {getattr(self, name)}")
+        if self.sequence_net not in SEQUENCE_NETS:
+            raise ValueError(f"GRFModelConfig.sequence_net: must be one of {SEQUENCE_NETS}, got {self.sequence_net!r}")
+        if self.dls_damping is not None and not self.dls_damping > 0:
+            raise ValueError(f"GRFModelConfig.dls_damping: must be > 0 or None, got {self.dls_damping}")
+        if self.train_smooth_beta is not None and not self.train_smooth_beta > 0:
+            raise ValueError(f"GRFModelConfig.train_smooth_beta: must be > 0 or None, got {self.train_smooth_beta}")
+
+    def kan_kwargs(self) -> dict:
+        return {"grid_size": self.kan_grid_size, "spline_order": self.kan_spline_order, "grid_range": self.kan_grid_range}
+
+
+class CausalTCN(nn.Module):
+    """Causal temporal convolution (B, H, F) -> (B, H, out): frame t sees frames <= t only."""
+
+    def __init__(self, in_features: int, out_features: int, *, hidden: int, layers: int, kernel: int):
+        super().__init__()
+        self.kernel = kernel
+        widths = [in_features] + [hidden] * layers
+        self.convs = nn.ModuleList(nn.Conv1d(a, b, kernel) for a, b in zip(widths[:-1], widths[1:]))
+        self.head = nn.Linear(hidden, out_features)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        h = x.transpose(1, 2)
+        for conv in self.convs:
+            h = nn.functional.silu(conv(nn.functional.pad(h, (self.kernel - 1, 0))))
+        return self.head(h.transpose(1, 2))
+
+
+class GRUNet(nn.Module):
+    """GRU over the window (B, H, F) -> (B, H, out)."""
+
+    def __init__(self, in_features: int, out_features: int, *, hidden: int, layers: int):
+        super().__init__()
+        self.gru = nn.GRU(in_features, hidden, num_layers=layers, batch_first=True)
+        self.head = nn.Linear(hidden, out_features)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return self.head(self.gru(x)[0])
+
+
+@dataclass
+class GRFOutput:
+    """Per-frame outputs for frames ``frames`` of the window: (B, H', ...) with H' = H or 1 (last frame only)."""
+
+    force: torch.Tensor  # (B, H', 2) [N], clamped (smooth in training)
+    tau_c: torch.Tensor  # (B, H', n) [N m]
+    jacobian: torch.Tensor  # (B, H', 2, n) [m/rad]
+    tau_eff: torch.Tensor  # (B, H', n) [N m]
+
+
+class GRFPINN(nn.Module):
+    """Inverse-dynamics-constrained PINN: (B, H, 93) proprio windows -> per-frame vertical GRF (B, H, 2) [N].
+
+    Args:
+        config: architecture.
+        nominal_mass: (29, 29) [kg m^2] joint-space mass matrix at the default pose (``dynamics.nominal_mass_matrix``).
+        effort_limit: (29,) [N m] actuator limits (``dynamics.effort_limits``); scales tau_eff.
+        chains: FootChains-like description for the contact Jacobian (default ``g1_model.foot_chains()``).
+    """
+
+    def __init__(self, config: GRFModelConfig, nominal_mass: np.ndarray, effort_limit: np.ndarray, *, chains=None):
+        super().__init__()
+        effort_limit = np.asarray(effort_limit, dtype=np.float64)
+        if effort_limit.shape != (NUM_JOINTS,) or np.any(effort_limit <= 0):
+            raise ValueError(f"GRFPINN: effort_limit must be (29,) and > 0, got shape {effort_limit.shape}")
+        if np.asarray(nominal_mass).shape != (NUM_JOINTS, NUM_JOINTS):
+            raise ValueError(f"GRFPINN: nominal_mass must be (29, 29), got {np.asarray(nominal_mass).shape}")
+        self.config = config
+        kan = config.kan_kwargs()
+        self.dynamics = DynamicsKAN(nominal_mass, hidden=config.dynamics_hidden, eps=config.mass_eps, **kan)
+        self.potential = PotentialKAN(NUM_JOINTS, hidden=config.potential_hidden, potential_scale=config.potential_scale, **kan)
+        if config.sequence_net == "tcn":
+            self.sequence = CausalTCN(
+                NUM_FEATURES, NUM_JOINTS, hidden=config.sequence_hidden, layers=config.sequence_layers,
+                kernel=config.sequence_kernel,
+            )  # fmt: skip
+        else:
+            self.sequence = GRUNet(NUM_FEATURES, NUM_JOINTS, hidden=config.sequence_hidden, layers=config.sequence_layers)
+        with torch.no_grad():
+            self.sequence.head.weight.mul_(config.tau_eff_init_scale)
+            self.sequence.head.bias.zero_()
+        self.register_buffer("effort_limit", torch.as_tensor(effort_limit, dtype=torch.float32))
+        self.register_buffer("feature_mean", torch.zeros(NUM_FEATURES))
+        self.register_buffer("feature_std", torch.ones(NUM_FEATURES))
+        self.dls_damping = config.dls_damping if config.dls_damping is not None else 0.05
+        self._chains = chains
+        self._contact_jacobian = None
+
+    # -- setup -------------------------------------------------------------------------------------------------------
+    def set_normalisation(self, feature_mean: torch.Tensor, feature_std: torch.Tensor) -> None:
+        """Standardise the Sequence-Net input and the KAN inputs (q; q and g) by training-set statistics (93,)."""
+        self.feature_mean.copy_(feature_mean)
+        self.feature_std.copy_(feature_std.clamp_min(1e-3))
+        q, g = FEATURE_SLICES["q"], FEATURE_SLICES["projected_gravity"]
+        kan_std = feature_std.clamp_min(self.config.kan_input_min_std)
+        self.dynamics.net.set_input_stats(feature_mean[q], kan_std[q])
+        self.potential.net.set_input_stats(
+            torch.cat([feature_mean[q], feature_mean[g]]), torch.cat([kan_std[q], kan_std[g]])
+        )
+
+    def contact_jacobian(self, q: torch.Tensor, gravity: torch.Tensor) -> torch.Tensor:
+        """J_n (B, 2, 29) [m/rad] from q (B, 29) and projected gravity (B, 3); float32, no gradient."""
+        device = str(q.device) if q.device.type == "cpu" else f"cuda:{q.device.index or 0}"
+        if self._contact_jacobian is None or self._contact_jacobian.device != device:
+            from quietwalk_warp.kernels.contact_jacobian import ContactJacobian
+
+            if self._chains is None:
+                from quietwalk_warp.envs.g1_model import foot_chains
+
+                self._chains = foot_chains()
+            self._contact_jacobian = ContactJacobian(self._chains, device, num_joints=NUM_JOINTS)
+        q32 = q.detach().to(torch.float32).contiguous()
+        g32 = gravity.detach().to(torch.float32).contiguous()
+        return self._contact_jacobian.from_proprio(q32, g32)[0].to(q.dtype)
+
+    @torch.no_grad()
+    def calibrate_damping(self, features: torch.Tensor, fraction: float = 0.1) -> float:
+        """Set lambda = ``fraction`` x the median per-foot ||J_i|| over frames (N, 93); returns lambda [m]."""
+        q, g = features[:, FEATURE_SLICES["q"]], features[:, FEATURE_SLICES["projected_gravity"]]
+        norms = self.contact_jacobian(q, g).norm(dim=-1)
+        self.dls_damping = float(fraction * norms.median())
+        return self.dls_damping
+
+    # -- forward ------------------------------------------------------------------------------------------------------
+    def forward(
+        self, features: torch.Tensor, *, last_only: bool = False, smooth: bool | None = None, create_graph: bool | None = None
+    ) -> GRFOutput:
+        """Predict the per-frame GRF of proprio windows.
+
+        Args:
+            features: (B, H, 93) windows, oldest frame first, layout ``data.FEATURE_FIELDS``.
+            last_only: compute the dynamics and forces of the last frame only (deployment); H' = 1.
+            smooth: smooth clamp (default: ``self.training`` and ``train_smooth_beta`` set).
+            create_graph: keep second-order graphs of G and C qd (default ``torch.is_grad_enabled()``).
+        """
+        if features.ndim != 3 or features.shape[-1] != NUM_FEATURES:
+            raise ValueError(f"GRFPINN: features must be (B, H, {NUM_FEATURES}), got {tuple(features.shape)}")
+        if create_graph is None:
+            create_graph = torch.is_grad_enabled()
+        if smooth is None:
+            smooth = self.training and self.config.train_smooth_beta is not None
+        B = features.shape[0]
+        tau_eff = self.sequence((features - self.feature_mean) / self.feature_std) * self.effort_limit
+        frames = features[:, -1:] if last_only else features
+        tau_eff = tau_eff[:, -1:] if last_only else tau_eff
+        Hp = frames.shape[1]
+        flat = frames.reshape(B * Hp, NUM_FEATURES)
+        q, qd, qdd = (flat[:, FEATURE_SLICES[k]] for k in ("q", "qd", "qdd"))
+        gravity = flat[:, FEATURE_SLICES["projected_gravity"]]
+        m_qdd, c_qd = self.dynamics(q, qd, qdd, create_graph=create_graph)
+        g_force = self.potential(q, gravity, create_graph=create_graph)
+        tau_c = m_qdd + c_qd + g_force - tau_eff.reshape(B * Hp, NUM_JOINTS)
+        jacobian = self.contact_jacobian(q, gravity)
+        from quietwalk_warp.kernels.dls import dls_project
+
+        beta = self.config.train_smooth_beta if smooth else None
+        force = dls_project(jacobian, tau_c.contiguous(), self.dls_damping, smooth_beta=beta)
+        return GRFOutput(
+            force=force.reshape(B, Hp, 2),
+            tau_c=tau_c.reshape(B, Hp, NUM_JOINTS),
+            jacobian=jacobian.reshape(B, Hp, 2, NUM_JOINTS),
+            tau_eff=tau_eff.reshape(B, Hp, NUM_JOINTS),
+        )

@@ -1,0 +1,99 @@
+"""Frozen, batched GRF inference for the env's impact reward.
+
+``GRFPredictor.predict(history)`` takes the env's proprio history as a (N, H, 93) tensor view (oldest frame first,
+per frame [q, qd, qdd, base_ang_vel, projected_gravity] as ``data.FEATURE_FIELDS``) and returns the last frame's
+per-foot vertical GRF (N, 2) [N] with the hard clamp. The call never synchronises with the host: shapes are fixed at
+the first call (the same N every step), the dynamics of the last frame only are evaluated, and the gradients that
+G = dV/dq and C qd need are taken w.r.t. a detached copy of q with the parameters frozen (``requires_grad=False``),
+locally under ``torch.enable_grad``.
+
+On CUDA the whole forward (Sequence-Net, KANs, jvp, autograd of V, the Warp contact-Jacobian and DLS kernels, which
+launch on torch's current stream) is captured once into a CUDA graph and replayed: ``predict`` copies the history
+into a static input buffer, replays, and returns the static output buffer (valid until the next call; clone it to
+keep it). On the CPU it runs eagerly.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import torch
+
+from .data import NUM_FEATURES
+from .model import GRFPINN
+from .train import load_checkpoint
+
+
+class GRFPredictor:
+    """Batched inference around a trained :class:`GRFPINN`.
+
+    Args:
+        model: a trained model (its parameters are frozen in place; put it on the device first).
+        use_cuda_graph: capture the forward into a CUDA graph on CUDA devices.
+        warmup: eager iterations before capture (cuBLAS/allocator warm-up on a side stream).
+    """
+
+    def __init__(self, model: GRFPINN, *, use_cuda_graph: bool = True, warmup: int = 3):
+        self.model = model.eval()
+        for p in self.model.parameters():
+            p.requires_grad_(False)
+        self.device = next(model.parameters()).device
+        self.history = model.config.history
+        self.use_cuda_graph = bool(use_cuda_graph) and self.device.type == "cuda"
+        self.warmup = warmup
+        self._shape: tuple[int, ...] | None = None
+        self._static_in: torch.Tensor | None = None
+        self._static_out: torch.Tensor | None = None
+        self._graph = None
+
+    @classmethod
+    def from_checkpoint(cls, path: str | Path, device: str = "cpu", **kwargs) -> GRFPredictor:
+        """Load ``best.pt`` (or a given checkpoint file) onto ``device``."""
+        model, _ = load_checkpoint(path, device)
+        return cls(model, **kwargs)
+
+    def _forward(self, history: torch.Tensor) -> torch.Tensor:
+        with torch.no_grad():
+            return self.model(history, last_only=True, smooth=False, create_graph=False).force[:, 0]
+
+    def _check(self, history: torch.Tensor) -> None:
+        if not isinstance(history, torch.Tensor):
+            raise TypeError(f"GRFPredictor.predict: expected a torch.Tensor, got {type(history).__name__}")
+        if history.ndim != 3 or history.shape[1] != self.history or history.shape[2] != NUM_FEATURES:
+            raise ValueError(
+                f"GRFPredictor.predict: history must be (N, {self.history}, {NUM_FEATURES}), got {tuple(history.shape)}"
+            )
+        if history.device != self.device:
+            raise ValueError(f"GRFPredictor.predict: history on {history.device}, model on {self.device}")
+        if self._shape is not None and tuple(history.shape) != self._shape:
+            raise ValueError(
+                f"GRFPredictor.predict: shape {tuple(history.shape)} differs from the first call's {self._shape} "
+                "(fixed shapes); make a new predictor for another number of envs"
+            )
+
+    def _capture(self, history: torch.Tensor) -> None:
+        self._static_in = history.detach().to(torch.float32).clone()
+        stream = torch.cuda.Stream(self.device)
+        stream.wait_stream(torch.cuda.current_stream(self.device))
+        with torch.cuda.stream(stream):
+            for _ in range(self.warmup):
+                self._forward(self._static_in)
+        torch.cuda.current_stream(self.device).wait_stream(stream)
+        self._graph = torch.cuda.CUDAGraph()
+        with torch.cuda.graph(self._graph):
+            self._static_out = self._forward(self._static_in)
+
+    def predict(self, history: torch.Tensor) -> torch.Tensor:
+        """Per-foot vertical GRF (N, 2) [N] of the last frame of each history window (N, H, 93)."""
+        self._check(history)
+        if self._shape is None:
+            self._shape = tuple(history.shape)
+            if self.use_cuda_graph:
+                self._capture(history)
+        if self._graph is None:
+            return self._forward(history.to(torch.float32))
+        self._static_in.copy_(history)
+        self._graph.replay()
+        return self._static_out
+
+    __call__ = predict

@@ -1,0 +1,142 @@
+"""Synthetic GRF datasets for tests and smoke runs (no simulator): gait-like G1 joint trajectories with GRF labels.
+
+Each session is a periodic gait of one motion mode (forward, lateral, backward, turn) at a random cadence, with
+smooth random joint noise. Kinematics are generated at 500 Hz (like the simulator), q and qd are sampled at 50 Hz
+and qdd is the backward difference of the 50 Hz qd, as a robot computes it. Labels follow centroidal dynamics:
+the total vertical force is m (g + z''), with the centre of mass bobbing twice per gait cycle, z = a cos(2 phi),
+shared between the feet by the gait phase (single support when |sin phi| > 0.25, linear hand-over in between).
+The GRF is thus a known function of the joint-trajectory phase, which the q/qd history encodes; it is *not* a
+whole-body simulation (no impacts, no slip). Insole readings come from :func:`quietwalk_warp.grf.insole.simulate_insole`.
+"""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+
+from quietwalk_warp.envs.g1_model import DEFAULT_POSE, NUM_JOINTS
+
+from .data import RATE_HZ, DatasetWriter
+from .insole import InsoleModel, simulate_insole
+
+MOTION_MODES = ("forward", "lateral", "backward", "turn")
+GRAVITY = 9.81
+_OVERSAMPLE = 10
+# Joint indices of each leg: hip pitch, hip roll, hip yaw, knee, ankle pitch, ankle roll.
+_LEGS = ((0, 1, 2, 3, 4, 5), (6, 7, 8, 9, 10, 11))
+_SHOULDER_PITCH = (15, 22)
+
+
+def _smooth_noise(rng: np.random.Generator, num: int, width: int, scale: float, corr_steps: int) -> np.ndarray:
+    """Low-pass filtered Gaussian noise (num, width) with std ~ ``scale`` and correlation ~ ``corr_steps``."""
+    raw = rng.standard_normal((num + 4 * corr_steps, width))
+    kernel = np.exp(-0.5 * (np.arange(-2 * corr_steps, 2 * corr_steps + 1) / corr_steps) ** 2)
+    kernel /= np.sqrt((kernel**2).sum())
+    out = np.stack([np.convolve(raw[:, j], kernel, mode="valid")[:num] for j in range(width)], axis=1)
+    return scale * out
+
+
+def synthetic_session(
+    rng: np.random.Generator,
+    *,
+    steps: int,
+    motion_mode: str,
+    rate_hz: float = RATE_HZ,
+    mass_kg: float = 35.0,
+    insole: InsoleModel = InsoleModel(),
+) -> dict[str, np.ndarray]:
+    """One session's arrays (``steps`` rows at ``rate_hz``) in the dataset schema, incl. grf and grf_insole."""
+    if motion_mode not in MOTION_MODES:
+        raise ValueError(f"synthetic_session: motion_mode must be one of {MOTION_MODES}, got {motion_mode!r}")
+    if steps < 2:
+        raise ValueError(f"synthetic_session: steps must be >= 2, got {steps}")
+    dt = 1.0 / (rate_hz * _OVERSAMPLE)
+    num = steps * _OVERSAMPLE
+    t = np.arange(num) * dt
+    cadence = rng.uniform(0.8, 1.3)  # gait cycles per second
+    speed = rng.uniform(0.4, 1.0)  # fraction of the largest stride
+    omega = 2.0 * np.pi * cadence
+    phi = rng.uniform(0, 2 * np.pi) + omega * t
+    q = np.tile(DEFAULT_POSE.astype(np.float64), (num, 1))
+    for leg, psi in zip(_LEGS, (phi, phi + np.pi)):
+        swing = np.maximum(0.0, -np.sin(psi)) ** 2  # leg in swing while sin(psi) < 0
+        stride = speed * np.cos(psi)
+        if motion_mode == "forward":
+            q[:, leg[0]] += -0.35 * stride
+        elif motion_mode == "backward":
+            q[:, leg[0]] += 0.30 * stride
+        elif motion_mode == "lateral":
+            q[:, leg[1]] += 0.15 * stride
+        else:
+            q[:, leg[2]] += 0.25 * stride
+        q[:, leg[3]] += 0.6 * speed * swing
+        q[:, leg[0]] += -0.3 * speed * swing
+        q[:, leg[4]] += -0.25 * speed * swing + 0.05 * np.sin(psi)
+    for arm, psi in zip(_SHOULDER_PITCH, (phi + np.pi, phi)):
+        q[:, arm] += 0.2 * speed * np.cos(psi)
+    q += _smooth_noise(rng, num, NUM_JOINTS, 0.02, 5 * _OVERSAMPLE)
+    qd_fine = np.gradient(q, dt, axis=0)
+    # Pelvis tilt: small roll with the gait, pitch bob at twice the cadence.
+    roll = 0.03 * np.sin(phi) + _smooth_noise(rng, num, 1, 0.005, 10 * _OVERSAMPLE)[:, 0]
+    pitch = 0.02 * np.sin(2 * phi) + rng.uniform(-0.03, 0.03)
+    gravity = np.stack([np.sin(pitch), -np.sin(roll) * np.cos(pitch), -np.cos(roll) * np.cos(pitch)], axis=1)
+    yaw_rate = (rng.uniform(0.5, 1.0) if motion_mode == "turn" else 0.0) * np.ones(num)
+    ang_vel = np.stack([np.gradient(roll, dt), np.gradient(pitch, dt) if np.ndim(pitch) else 0 * t, yaw_rate], axis=1)
+    # Centroidal vertical dynamics: sum f = m (g + z''), z = a cos(2 phi).
+    bob = rng.uniform(0.008, 0.02) * speed
+    total = mass_kg * (GRAVITY - bob * (2 * omega) ** 2 * np.cos(2 * phi))
+    left_share = np.clip((np.sin(phi) + 0.25) / 0.5, 0.0, 1.0)
+    grf = np.stack([total * left_share, total * (1.0 - left_share)], axis=1)
+    pick = slice(0, num, _OVERSAMPLE)
+    qd = qd_fine[pick]
+    qdd = np.zeros_like(qd)
+    qdd[1:] = np.diff(qd, axis=0) * rate_hz
+    command = {
+        "forward": (1.2 * speed, 0.0, 0.0),
+        "backward": (-0.8 * speed, 0.0, 0.0),
+        "lateral": (0.0, 0.5 * speed, 0.0),
+        "turn": (0.0, 0.0, float(yaw_rate[0])),
+    }[motion_mode]
+    grf_50 = grf[pick]
+    grf_insole, cells = simulate_insole(grf_50, rng, insole)
+    f32 = lambda a: np.ascontiguousarray(a, dtype=np.float32)  # noqa: E731
+    return {
+        "q": f32(q[pick]),
+        "qd": f32(qd),
+        "qdd": f32(qdd),
+        "base_ang_vel": f32(ang_vel[pick]),
+        "projected_gravity": f32(gravity[pick]),
+        "grf": f32(grf_50),
+        "grf_insole": grf_insole,
+        "insole_cells": cells,
+        "contact": grf_50 > 1.0,
+        "command": f32(np.tile(command, (steps, 1))),
+        "time": np.arange(steps) / rate_hz,
+    }
+
+
+def write_synthetic_dataset(
+    path: str | os.PathLike,
+    *,
+    num_sessions: int = 8,
+    num_test_sessions: int = 4,
+    steps: int = 300,
+    seed: int = 0,
+    insole: InsoleModel = InsoleModel(),
+) -> str:
+    """Write a synthetic dataset: ``num_sessions`` train/val ("auto") and ``num_test_sessions`` test sessions,
+    cycling through the four motion modes; returns the path."""
+    rng = np.random.default_rng(seed)
+    meta = {"source": "synthetic", "generator": __name__, "seed": seed, "insole": insole.to_dict(), "robot": "unitree_g1_29dof"}
+    with DatasetWriter(path, meta) as writer:
+        for k in range(num_sessions + num_test_sessions):
+            mode = MOTION_MODES[k % len(MOTION_MODES)]
+            arrays = synthetic_session(rng, steps=steps, motion_mode=mode, insole=insole)
+            split = "test" if k >= num_sessions else "auto"
+            writer.add_session(
+                arrays,
+                {"session": f"synth{k:03d}", "footwear": "barefoot", "surface": "flat", "motion_mode": mode,
+                 "controller": "synthetic", "split": split},
+            )  # fmt: skip
+    return str(path)
