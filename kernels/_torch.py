@@ -96,8 +96,8 @@ def check_tensor(
             want_device = torch.device("cuda", torch.cuda.current_device())
         if tensor.device != want_device:
             raise ValueError(f"{name}: expected a tensor on {str(want_device)!r}, got one on {str(tensor.device)!r}")
-    else:
-        warp_device_of(tensor)  # rejects devices Warp cannot address
+    elif tensor.device.type not in ("cpu", "cuda"):
+        raise ValueError(f"{name}: on device {str(tensor.device)!r}; Warp kernels run only on 'cpu' or 'cuda:N'")
     if contiguous and not tensor.is_contiguous():
         raise ValueError(f"{name}: expected a contiguous tensor (call .contiguous() first), got strides {tensor.stride()}")
     return tensor
@@ -113,7 +113,9 @@ def warp_arg(tensor: torch.Tensor, dtype=None):
 
     The descriptor keeps ``tensor`` alive; pass it only to kernels whose overload matches its dtype.
     """
-    return wp.from_torch(tensor, dtype=dtype, requires_grad=False, return_ctype=True)
+    desc = wp.from_torch(tensor, dtype=dtype, requires_grad=False, return_ctype=True)
+    desc._wp_dtype = dtype  # lets launch() rebuild a wp.array while a graph is captured
+    return desc
 
 
 def torch_stream_as_warp(device: str) -> wp.Stream | None:
@@ -129,15 +131,25 @@ def torch_stream_as_warp(device: str) -> wp.Stream | None:
     return stream
 
 
-def launch(kernel, dim, inputs: Sequence, outputs: Sequence = (), *, device: str) -> None:
-    """Launch a Warp kernel on ``device``: on CUDA on the torch current stream (so it orders with torch work and no
-    host synchronisation is needed), on the CPU synchronously. Never recorded on an active ``wp.Tape``."""
-    wp.launch(
-        kernel,
-        dim=dim,
-        inputs=inputs,
-        outputs=outputs,
-        device=device,
-        stream=torch_stream_as_warp(device),
-        record_tape=False,
-    )
+def launch(kernel, dim, inputs: Sequence, outputs: Sequence = (), *, device: str, on_torch_stream: bool = True) -> None:
+    """Launch a Warp kernel on ``device``, never recorded on an active ``wp.Tape``.
+
+    On CUDA the kernel goes to the torch current stream (so it orders with torch work and needs no host
+    synchronisation), except while Warp captures a graph on that device (``wp.ScopedCapture``): then, like with
+    ``on_torch_stream=False``, it goes to Warp's current stream so the capture records it. On the CPU it runs
+    synchronously, or is recorded by an active CPU graph capture. A captured launch keeps the tensors' memory: pass
+    the entry points' ``out=`` buffers and keep every tensor alive while the graph is replayed.
+    """
+    stream = None
+    if wp.get_device(device).is_capturing:
+        # graph capture (CPU APIC in particular) records wp.array objects, not raw descriptors
+        inputs, outputs = [_capturable(a) for a in inputs], [_capturable(a) for a in outputs]
+    elif on_torch_stream and device.startswith("cuda"):
+        stream = torch_stream_as_warp(device)
+    wp.launch(kernel, dim=dim, inputs=inputs, outputs=outputs, device=device, stream=stream, record_tape=False)
+
+
+def _capturable(arg):
+    if hasattr(arg, "_wp_dtype") and not isinstance(arg, wp.array):  # a descriptor from warp_arg()
+        return as_warp(arg._ref, arg._wp_dtype)
+    return arg

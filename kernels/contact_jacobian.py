@@ -25,6 +25,9 @@ from quietwalk_warp.kernels._torch import check_tensor, launch, warp_arg
 __all__ = ["ContactJacobian", "contact_jacobian_reference", "contact_jacobian_torch", "sole_positions_reference"]
 
 NUM_FEET = 2
+MAX_CHAIN_LENGTH = 8
+"""Most hinges per leg chain (the G1 has 6)."""
+_ChainVectors = wp.types.matrix(shape=(MAX_CHAIN_LENGTH, 3), dtype=float)
 
 
 @wp.func
@@ -50,23 +53,19 @@ def _sole_row(
     sole_height: wp.array2d(dtype=float),
 ):
     chain_length = body_tf.shape[1]
-    # pass 1: forward kinematics pelvis -> sole centre
-    tf = wp.transform_identity()
-    for k in range(chain_length):
-        angle = q[q_start + joint_index[foot, k]]
-        tf = tf * body_tf[foot, k] * _hinge(joint_axis[foot, k], joint_anchor[foot, k], angle)
-    p = wp.transform_point(tf, sole_point[foot])
-    for c in range(J.shape[2]):
-        J[world, foot, c] = 0.0
-    # pass 2: one column per chain hinge, upᵀ (a × (p − o))
+    axes = _ChainVectors()  # hinge axes a_k and anchors o_k in the pelvis frame
+    anchors = _ChainVectors()
     tf = wp.transform_identity()
     for k in range(chain_length):
         tf = tf * body_tf[foot, k]
-        anchor = wp.transform_point(tf, joint_anchor[foot, k])
-        axis = wp.transform_vector(tf, joint_axis[foot, k])
-        j = joint_index[foot, k]
-        J[world, foot, j] = wp.dot(up, wp.cross(axis, p - anchor))
-        tf = tf * _hinge(joint_axis[foot, k], joint_anchor[foot, k], q[q_start + j])
+        anchors[k] = wp.transform_point(tf, joint_anchor[foot, k])
+        axes[k] = wp.transform_vector(tf, joint_axis[foot, k])
+        tf = tf * _hinge(joint_axis[foot, k], joint_anchor[foot, k], q[q_start + joint_index[foot, k]])
+    p = wp.transform_point(tf, sole_point[foot])
+    for c in range(J.shape[2]):
+        J[world, foot, c] = 0.0
+    for k in range(chain_length):
+        J[world, foot, joint_index[foot, k]] = wp.dot(up, wp.cross(axes[k], p - anchors[k]))
     if sole_height:
         sole_height[world, foot] = wp.dot(up, p)
 
@@ -121,6 +120,8 @@ def _chain_arrays(chains, num_joints: int) -> dict[str, np.ndarray]:
         raise TypeError(f"chains: expected a FootChains-like object, missing attributes {missing}")
     out = {n: np.asarray(getattr(chains, n)) for n in names}
     length = out["body_pos"].shape[1] if out["body_pos"].ndim == 3 else -1
+    if length > MAX_CHAIN_LENGTH:
+        raise ValueError(f"chains.body_pos: at most {MAX_CHAIN_LENGTH} hinges per chain, got {length}")
     expected = {
         "body_pos": (NUM_FEET, length, 3), "body_quat": (NUM_FEET, length, 4), "joint_axis": (NUM_FEET, length, 3),
         "joint_pos": (NUM_FEET, length, 3), "joint_index": (NUM_FEET, length), "sole_point": (NUM_FEET, 3),
@@ -228,6 +229,8 @@ class ContactJacobian:
 
         Returns:
             J as a Warp array (N, 2, num_joints) [m/rad]; ``wp.to_torch(J)`` views it as a torch tensor (no copy).
+            Launched on Warp's current stream (like Newton's own kernels), so it can sit inside a captured graph
+            when ``out_J`` is given.
         """
         if not isinstance(num_worlds, int) or num_worlds < 0:
             raise ValueError(f"num_worlds: expected an int >= 0, got {num_worlds!r}")
@@ -252,6 +255,7 @@ class ContactJacobian:
                 inputs=[joint_q, self.coords_per_world] + self._chain_args(),
                 outputs=[out_J, out_sole_height],
                 device=self.device,
+                on_torch_stream=False,
             )
         return out_J
 

@@ -155,9 +155,10 @@ def _null(tensor: torch.Tensor | None):
     return None if tensor is None else warp_arg(tensor)
 
 
-def _forward(J, tau, damping, mode: int, beta: float, aux: torch.Tensor | None) -> torch.Tensor:
+def _forward(J, tau, damping, mode: int, beta: float, aux: torch.Tensor | None, f: torch.Tensor | None = None):
     B = J.shape[0]
-    f = torch.empty((B, 2), dtype=J.dtype, device=J.device)
+    if f is None:
+        f = torch.empty((B, 2), dtype=J.dtype, device=J.device)
     if B:
         launch(
             _KERNELS[J.dtype][0],
@@ -242,6 +243,7 @@ def dls_project(
     *,
     smooth_beta: float | None = None,
     clamp: bool = True,
+    out: torch.Tensor | None = None,
 ) -> torch.Tensor:
     """Vertical foot forces f = max((J Jᵀ + λ²I)⁻¹ J τ, 0), one Warp thread per batch element, zero-copy.
 
@@ -252,6 +254,8 @@ def dls_project(
             device. Gradients flow to a tensor λ. λ = 0 with a singular J J^T gives inf/nan.
         smooth_beta: β > 0 for the smooth clamp softplus(β f_raw)/β instead of max(f_raw, 0).
         clamp: False returns f_raw unclamped.
+        out: optional (B, 2) output buffer with J's dtype and device, written in place and returned; only when no
+            gradient is needed (inference, e.g. inside a captured graph).
 
     Returns:
         Forces, shape (B, 2) [N], J's dtype and device. Differentiable w.r.t. J, tau and a tensor damping (once).
@@ -261,9 +265,13 @@ def dls_project(
     """
     damping_rows, mode, beta = _check_inputs(J, tau, damping, smooth_beta, clamp)
     needs_grad = torch.is_grad_enabled() and (J.requires_grad or tau.requires_grad or damping_rows.requires_grad)
+    if out is not None:
+        if needs_grad:
+            raise ValueError("out: an output buffer cannot be used while gradients are needed (use torch.no_grad())")
+        check_tensor(out, "out", shape=(J.shape[0], 2), dtype=J.dtype, device=J.device)
     if needs_grad:
         return _DLSProject.apply(J, tau, damping_rows, mode, beta)
-    return _forward(J, tau, damping_rows, mode, beta, aux=None)
+    return _forward(J, tau, damping_rows, mode, beta, aux=None, f=out)
 
 
 def dls_project_torch(

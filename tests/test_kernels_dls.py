@@ -155,6 +155,19 @@ def test_gradient_only_for_requested_inputs():
         assert not dls_project(J, tau, 0.1).requires_grad
 
 
+def test_out_buffer():
+    gen = torch.Generator().manual_seed(11)
+    J = _random_leg_jacobian(gen, 20, dtype=torch.float32)
+    tau = torch.randn(20, 29, generator=gen)
+    out = torch.full((20, 2), 5.0)
+    assert dls_project(J, tau, 0.1, out=out) is out
+    torch.testing.assert_close(out, dls_project(J, tau, 0.1), rtol=0, atol=0)
+    with pytest.raises(ValueError, match="out: an output buffer cannot be used while gradients are needed"):
+        dls_project(J, tau.requires_grad_(), 0.1, out=out)
+    with pytest.raises(ValueError, match=r"out: expected shape \(20, 2\)"):
+        dls_project(J, tau.detach(), 0.1, out=torch.zeros(2, 20))
+
+
 def test_empty_batch():
     out = dls_project(torch.zeros(0, 2, 29), torch.zeros(0, 29), 0.1)
     assert out.shape == (0, 2)
