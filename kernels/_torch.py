@@ -83,7 +83,9 @@ def check_tensor(
         raise TypeError(f"{name}: expected a torch.Tensor, got {type(tensor).__name__}")
     if shape is not None:
         shape = tuple(shape)
-        if tensor.dim() != len(shape) or any(want is not None and got != want for got, want in zip(tensor.shape, shape)):
+        if tensor.dim() != len(shape) or any(
+            want is not None and got != want for got, want in zip(tensor.shape, shape)
+        ):
             raise ValueError(f"{name}: expected shape {_fmt_shape(shape)}, got {_fmt_shape(tuple(tensor.shape))}")
     if dtype is not None:
         allowed = (dtype,) if isinstance(dtype, torch.dtype) else tuple(dtype)
@@ -99,7 +101,9 @@ def check_tensor(
     elif tensor.device.type not in ("cpu", "cuda"):
         raise ValueError(f"{name}: on device {str(tensor.device)!r}; Warp kernels run only on 'cpu' or 'cuda:N'")
     if contiguous and not tensor.is_contiguous():
-        raise ValueError(f"{name}: expected a contiguous tensor (call .contiguous() first), got strides {tensor.stride()}")
+        raise ValueError(
+            f"{name}: expected a contiguous tensor (call .contiguous() first), got strides {tensor.stride()}"
+        )
     return tensor
 
 

@@ -18,7 +18,6 @@ from types import SimpleNamespace
 import numpy as np
 import torch
 import warp as wp
-
 from quietwalk_warp.kernels.contact_jacobian import ContactJacobian, contact_jacobian_torch
 from quietwalk_warp.kernels.dls import dls_project, dls_project_torch
 from quietwalk_warp.kernels.impact import impact_reward, impact_reward_torch

@@ -19,7 +19,6 @@ and central finite differences) and :func:`contact_jacobian_torch` (plain torch,
 import numpy as np
 import torch
 import warp as wp
-
 from quietwalk_warp.kernels._torch import check_tensor, launch, warp_arg
 
 __all__ = ["ContactJacobian", "contact_jacobian_reference", "contact_jacobian_torch", "sole_positions_reference"]
@@ -196,7 +195,9 @@ class ContactJacobian:
         """
         check_tensor(q, "q", shape=(None, self.num_joints), dtype=torch.float32, device=self.torch_device)
         B = q.shape[0]
-        check_tensor(projected_gravity, "projected_gravity", shape=(B, 3), dtype=torch.float32, device=self.torch_device)
+        check_tensor(
+            projected_gravity, "projected_gravity", shape=(B, 3), dtype=torch.float32, device=self.torch_device
+        )
         J = self._torch_out(out_J, "out_J", (B, NUM_FEET, self.num_joints))
         sole_height = self._torch_out(out_sole_height, "out_sole_height", (B, NUM_FEET))
         if B:
@@ -335,7 +336,7 @@ def contact_jacobian_reference(chains, q, projected_gravity, eps: float = 1e-6) 
     q = np.asarray(q, dtype=np.float64)
     up = -np.asarray(projected_gravity, dtype=np.float64)
     up = up / np.linalg.norm(up, axis=-1, keepdims=True)
-    height = lambda qq: np.einsum("bfk,bk->bf", sole_positions_reference(chains, qq), up)  # noqa: E731
+    height = lambda qq: np.einsum("bfk,bk->bf", sole_positions_reference(chains, qq), up)
     J = np.zeros((q.shape[0], NUM_FEET, q.shape[1]))
     for j in range(q.shape[1]):
         dq = np.zeros_like(q)
@@ -344,7 +345,9 @@ def contact_jacobian_reference(chains, q, projected_gravity, eps: float = 1e-6) 
     return J, height(q)
 
 
-def contact_jacobian_torch(chains, q: torch.Tensor, projected_gravity: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+def contact_jacobian_torch(
+    chains, q: torch.Tensor, projected_gravity: torch.Tensor
+) -> tuple[torch.Tensor, torch.Tensor]:
     """Plain-torch analytic equivalent of :meth:`ContactJacobian.from_proprio` (any float dtype, batched)."""
     arrays = _chain_arrays(chains, q.shape[1])
     opts = {"dtype": q.dtype, "device": q.device}

@@ -18,7 +18,6 @@ from typing import Any
 import numpy as np
 import torch
 import warp as wp
-
 from quietwalk_warp.kernels._torch import FLOAT_DTYPES, check_tensor, launch, warp_arg, warp_device_of
 
 __all__ = ["dls_project", "dls_project_reference", "dls_project_torch"]
@@ -195,9 +194,15 @@ class _DLSProject(torch.autograd.Function):
                 _KERNELS[J.dtype][1],
                 B,
                 inputs=[
-                    warp_arg(J), warp_arg(tau), warp_arg(damping), int(damping.shape[0] > 1), ctx.mode, ctx.beta,
-                    warp_arg(aux), warp_arg(grad_f.contiguous()),
-                ],  # fmt: skip
+                    warp_arg(J),
+                    warp_arg(tau),
+                    warp_arg(damping),
+                    int(damping.shape[0] > 1),
+                    ctx.mode,
+                    ctx.beta,
+                    warp_arg(aux),
+                    warp_arg(grad_f.contiguous()),
+                ],
                 outputs=[_null(grad_J), _null(grad_tau), _null(grad_rows)],
                 device=warp_device_of(J),
             )
@@ -218,11 +223,18 @@ def _check_inputs(J, tau, damping, smooth_beta, clamp):
     check_tensor(tau, "tau", shape=(B, n), dtype=J.dtype, device=J.device)
     if isinstance(damping, torch.Tensor):
         if damping.dim() > 1 or (damping.dim() == 1 and damping.shape[0] not in (1, B)):
-            raise ValueError(f"damping: expected a float or a tensor of shape (), (1,) or ({B},), got {tuple(damping.shape)}")
+            raise ValueError(
+                f"damping: expected a float or a tensor of shape (), (1,) or ({B},), got {tuple(damping.shape)}"
+            )
         check_tensor(damping, "damping", dtype=J.dtype, device=J.device)
         damping_rows = damping.reshape(-1)
     else:
-        if isinstance(damping, bool) or not isinstance(damping, (int, float)) or not math.isfinite(damping) or damping < 0:
+        if (
+            isinstance(damping, bool)
+            or not isinstance(damping, (int, float))
+            or not math.isfinite(damping)
+            or damping < 0
+        ):
             raise ValueError(f"damping: expected a finite float >= 0 or a tensor, got {damping!r}")
         damping_rows = _damping_constant(float(damping), J.dtype, J.device)
     if smooth_beta is not None:

@@ -9,7 +9,6 @@ from typing import Any
 import numpy as np
 import torch
 import warp as wp
-
 from quietwalk_warp.kernels._torch import FLOAT_DTYPES, check_tensor, launch, warp_arg, warp_device_of
 
 __all__ = ["impact_reward", "impact_reward_reference", "impact_reward_torch"]

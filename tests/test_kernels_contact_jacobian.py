@@ -4,8 +4,14 @@ import numpy as np
 import pytest
 import torch
 import warp as wp
-
-from quietwalk_warp.envs.g1_model import COORDS_PER_WORLD, DEFAULT_POSE, FOOT_BODIES, JOINT_NAMES, foot_chains, g1_mjcf_path
+from quietwalk_warp.envs.g1_model import (
+    COORDS_PER_WORLD,
+    DEFAULT_POSE,
+    FOOT_BODIES,
+    JOINT_NAMES,
+    foot_chains,
+    g1_mjcf_path,
+)
 from quietwalk_warp.kernels.contact_jacobian import (
     ContactJacobian,
     contact_jacobian_reference,
@@ -150,7 +156,9 @@ def test_against_newton_eval_jacobian(newton_model, chains, joint_limits):
     body_labels = [label.rsplit("/", 1)[-1] for label in model.body_label]
     foot_bodies = [body_labels.index(name) for name in FOOT_BODIES]
     joint_child = model.joint_child.numpy()
-    foot_links = [int(np.flatnonzero(joint_child == b)[0]) - int(model.articulation_start.numpy()[0]) for b in foot_bodies]
+    foot_links = [
+        int(np.flatnonzero(joint_child == b)[0]) - int(model.articulation_start.numpy()[0]) for b in foot_bodies
+    ]
 
     rng = np.random.default_rng(2)
     jac = ContactJacobian(chains, "cpu")

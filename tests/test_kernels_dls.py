@@ -4,7 +4,6 @@ import numpy as np
 import pytest
 import torch
 import warp as wp
-
 from quietwalk_warp.kernels.dls import dls_project, dls_project_reference, dls_project_torch
 
 DEVICES = ["cpu"] + (["cuda:0"] if wp.get_cuda_device_count() else [])
@@ -119,14 +118,18 @@ def _away_from_kink(J, tau, lam, margin=0.05):
 @pytest.mark.parametrize("options", MODES, ids=["relu", "raw", "softplus"])
 def test_gradcheck_float64(device, options):
     gen = torch.Generator().manual_seed(7)
-    J, tau = _away_from_kink(_random_leg_jacobian(gen, 12, n=9, block=False), torch.randn(12, 9, generator=gen, dtype=torch.float64), 0.3)
+    J, tau = _away_from_kink(
+        _random_leg_jacobian(gen, 12, n=9, block=False), torch.randn(12, 9, generator=gen, dtype=torch.float64), 0.3
+    )
     assert J.shape[0] >= 6
     J = J.to(device).requires_grad_()
     tau = tau.to(device).requires_grad_()
     lam = torch.tensor(0.3, dtype=torch.float64, device=device, requires_grad=True)
     assert torch.autograd.gradcheck(lambda J, t, l: dls_project(J, t, l, **options), (J, tau, lam), eps=1e-6, atol=1e-7)
     lam_rows = torch.rand(J.shape[0], dtype=torch.float64, generator=gen).add(0.1).to(device).requires_grad_()
-    assert torch.autograd.gradcheck(lambda J, t, l: dls_project(J, t, l, **options), (J, tau, lam_rows), eps=1e-6, atol=1e-7)
+    assert torch.autograd.gradcheck(
+        lambda J, t, l: dls_project(J, t, l, **options), (J, tau, lam_rows), eps=1e-6, atol=1e-7
+    )
 
 
 @pytest.mark.parametrize("device", DEVICES)

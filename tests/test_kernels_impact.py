@@ -4,7 +4,6 @@ import numpy as np
 import pytest
 import torch
 import warp as wp
-
 from quietwalk_warp.kernels.impact import impact_reward, impact_reward_reference, impact_reward_torch
 
 DEVICES = ["cpu"] + (["cuda:0"] if wp.get_cuda_device_count() else [])
