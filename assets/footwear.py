@@ -357,7 +357,7 @@ def _build(params: FootwearParams, side: str, mjcf_path: str | None) -> Footwear
             raise ValueError(f"footwear {params.name!r}: the merged foot+shoe mesh is not watertight")
         if len(geo.shells(merged)) != len(geo.shells(foot)):
             raise ValueError(f"footwear {params.name!r}: the shoe does not form one solid with the foot (a gap)")
-        shoe_mesh = geo.to_trimesh(geo.to_manifold(merged) - foot_solid)
+        shoe_mesh = geo.drop_slivers(geo.to_trimesh(geo.to_manifold(merged) - foot_solid))
     mass_props, part_masses = _mass_properties(params, side, mjcf_path, foot, merged, parts, outline_z=z_contact)
     spheres = _spheres(params, z_contact)
     hull_src = geo.to_manifold(merged)
