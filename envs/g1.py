@@ -105,7 +105,7 @@ class G1Env(VecEnv):
         self.commands, self._command_timer = z(n, 3), z(n)
         self.contact = z(n, 2, dtype=torch.bool)
         self.first_contact, self.feet_air_time, self.last_air_time = z(n, 2), z(n, 2), z(n, 2)
-        self.landing_force = z(n, 2)
+        self.landing_force, self._touchdown_speed = z(n, 2), z(n, 2)
         self.terminated = z(n, dtype=torch.bool)
         self.episode_length_buf = z(n, dtype=torch.long)
         self.impact_alpha = torch.full((n,), cfg.rewards.impact_alpha, device=d)
@@ -207,15 +207,17 @@ class G1Env(VecEnv):
         return torch.rand(*shape, device=self.device, generator=self.generator)
 
     def _update_contacts(self) -> None:
+        """Contact flags, touchdowns, air times. Persistent buffers are updated in place (valid in and outside
+        torch.inference_mode)."""
         contact = self.grf_max > self.cfg.contact_threshold
         first = contact & ~self.contact
-        self.first_contact = first.float()
+        self.first_contact.copy_(first.float())
         self.feet_air_time += self.dt
-        self.last_air_time = torch.where(first, self.feet_air_time, self.last_air_time)
-        self.feet_air_time = torch.where(contact, torch.zeros_like(self.feet_air_time), self.feet_air_time)
-        self.landing_force = torch.where(first, self.grf_max, self.landing_force)
-        self._touchdown_speed = torch.where(first, -self.sole_vel[:, :, 2], torch.zeros_like(self.feet_air_time))
-        self.contact = contact
+        self.last_air_time.copy_(torch.where(first, self.feet_air_time, self.last_air_time))
+        self.feet_air_time.copy_(torch.where(contact, torch.zeros_like(self.feet_air_time), self.feet_air_time))
+        self.landing_force.copy_(torch.where(first, self.grf_max, self.landing_force))
+        self._touchdown_speed.copy_(torch.where(first, -self.sole_vel[:, :, 2], torch.zeros_like(self.feet_air_time)))
+        self.contact.copy_(contact)
 
     def _masked_mean_into(self, key: str, value: torch.Tensor, mask: torch.Tensor) -> None:
         """Log the mean of ``value`` over ``mask``; keep the previous value when the mask is empty (no host sync)."""
@@ -256,7 +258,7 @@ class G1Env(VecEnv):
             zero(t)
         self._qd_prev.copy_(torch.where(m, self.qd, self._qd_prev))
         self.q_des.copy_(torch.where(m, self.q if cfg.action_mode == "delta" else self.default_q, self.q_des))
-        self.contact = torch.where(m, torch.zeros_like(self.contact), self.contact)
+        self.contact.copy_(torch.where(m, torch.zeros_like(self.contact), self.contact))
         self.episode_length_buf.copy_(torch.where(mask, torch.zeros_like(self.episode_length_buf), self.episode_length_buf))
         self._command_timer.copy_(torch.where(mask, torch.zeros_like(self._command_timer), self._command_timer))
         for sums in self.episode_sums.values():
@@ -303,15 +305,64 @@ class G1Env(VecEnv):
         # a new tensor each step: observations handed out earlier stay as they were
         self._policy_hist = torch.cat([self._policy_hist[:, 1:], frame[:, None, :]], dim=1)
         self.proprio_history.copy_(torch.cat([self.proprio_history[:, 1:], proprio[:, None, :]], dim=1))
-        privileged = torch.cat(
-            [self.base_lin_vel, self.grf_mean, self.contact.float(), self.sole_pos[:, :, 2]], dim=1
-        )
+        return self._wrap_observations()
+
+    def _wrap_observations(self) -> TensorDict:
+        """Groups: ``policy`` = the flattened history; ``privileged`` = base lin vel (3), true per-foot GRF (mean over
+        substeps, 2), contact flags (2), sole heights (2)."""
+        privileged = torch.cat([self.base_lin_vel, self.grf_mean, self.contact.float(), self.sole_pos[:, :, 2]], dim=1)
         self._obs = TensorDict(
             {"policy": self._policy_hist.reshape(self.num_envs, -1), "privileged": privileged},
             batch_size=[self.num_envs],
             device=self.device,
         )
         return self._obs
+
+    # ------------------------------------------------------------------------------------------------ snapshots
+    _SNAPSHOT = ("_joint_q", "_joint_qd", "_body_q", "q_des", "torque", "grf", "grf_max", "grf_mean", "sole_pos",
+                 "sole_vel", "actions", "last_actions", "qdd", "_qd_prev", "commands", "_command_timer", "contact",
+                 "first_contact", "feet_air_time", "last_air_time", "landing_force", "_touchdown_speed",
+                 "episode_length_buf", "impact_alpha", "proprio_history", "non_finite_resets")  # fmt: skip
+
+    def state_dict(self) -> dict:
+        """Everything needed to continue exactly: physics state, MuJoCo warm start, buffers, RNG, observations."""
+        d = {k: getattr(self, k).detach().clone().cpu() for k in self._SNAPSHOT}
+        d["_body_qd"] = wp.to_torch(self.sim.state_0.body_qd).clone().cpu()
+        d["_qacc_warmstart"] = wp.to_torch(self.sim.solver.mjw_data.qacc_warmstart).clone().cpu()
+        d["_policy_hist"] = self._policy_hist.clone().cpu()
+        d["episode_sums"] = {k: v.clone().cpu() for k, v in self.episode_sums.items()}
+        d["log"] = {k: v.clone().cpu() for k, v in self._log.items()}
+        d["generator"] = self.generator.get_state()
+        d["num_envs"] = self.num_envs
+        return d
+
+    def load_state_dict(self, d: dict) -> None:
+        if d.get("num_envs") != self.num_envs:
+            raise ValueError(f"env state: saved for {d.get('num_envs')} worlds, this env has {self.num_envs}")
+        for k in self._SNAPSHOT:
+            getattr(self, k).copy_(d[k].to(self.device))
+        wp.to_torch(self.sim.state_0.body_qd).copy_(d["_body_qd"].to(self.device))
+        wp.to_torch(self.sim.solver.mjw_data.qacc_warmstart).copy_(d["_qacc_warmstart"].to(self.device))
+        self._policy_hist = d["_policy_hist"].to(self.device)
+        for k, v in d["episode_sums"].items():
+            if k in self.episode_sums:
+                self.episode_sums[k].copy_(v.to(self.device))
+        self._log.update({k: v.to(self.device) for k, v in d["log"].items()})
+        self.generator.set_state(d["generator"])
+        self._read_state()
+        self._wrap_observations()
+
+    def set_reward_weight(self, name: str, weight: float) -> None:
+        """Change (or add, or with 0 remove) a reward term's weight at run time (curriculum)."""
+        if name not in REWARD_TERMS:
+            raise ValueError(f"reward term {name!r} unknown; known: {sorted(REWARD_TERMS)}")
+        self.cfg.rewards.weights[name] = float(weight)
+        if weight == 0.0:
+            self._reward_terms.pop(name, None)
+        else:
+            self._reward_terms[name] = (REWARD_TERMS[name], float(weight))
+            self.episode_sums.setdefault(name, torch.zeros(self.num_envs, device=self.device))
+            self._log.setdefault(f"Episode_Reward/{name}", torch.zeros((), device=self.device))
 
     # ------------------------------------------------------------------------------------------------ misc
     def close(self) -> None:

@@ -52,7 +52,7 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-_COMMAND_MODULES: list[str] = []
+_COMMAND_MODULES: list[str] = ["quietwalk_warp.rl.commands"]
 
 
 def main(argv: list[str] | None = None) -> int:

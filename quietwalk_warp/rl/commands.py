@@ -1,0 +1,124 @@
+"""CLI: ``quietwalk train``, ``quietwalk play``, ``quietwalk export``."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from pathlib import Path
+
+
+def apply_overrides(cfg, overrides: list[str]):
+    """``key.sub=value`` overrides on a (nested) dataclass config; values parsed as JSON, else kept as strings."""
+    for item in overrides or []:
+        if "=" not in item:
+            raise ValueError(f"--set {item!r}: expected key=value")
+        key, raw = item.split("=", 1)
+        try:
+            value = json.loads(raw)
+        except json.JSONDecodeError:
+            value = raw
+        obj, parts = cfg, key.split(".")
+        for p in parts[:-1]:
+            if isinstance(obj, dict):
+                obj = obj[p]
+            elif not hasattr(obj, p):
+                raise ValueError(f"--set {key}: no field {p!r}")
+            else:
+                obj = getattr(obj, p)
+        last = parts[-1]
+        if isinstance(obj, dict):
+            obj[last] = value
+        elif dataclasses.is_dataclass(obj) and last in {f.name for f in dataclasses.fields(obj)}:
+            setattr(obj, last, tuple(value) if isinstance(value, list) else value)
+        else:
+            raise ValueError(f"--set {key}: no field {last!r}")
+    return cfg
+
+
+def _train(args) -> int:
+    from .config import PRESETS
+    from .train import Trainer
+
+    if args.preset not in PRESETS:
+        raise ValueError(f"--preset: unknown {args.preset!r}; known: {sorted(PRESETS)}")
+    cfg = PRESETS[args.preset](num_envs=args.num_envs, device=args.device)
+    if args.max_iterations is not None:
+        cfg.max_iterations = args.max_iterations
+    if args.seed is not None:
+        cfg.seed = args.seed
+    apply_overrides(cfg, args.set)
+    run_dir = Path(args.run_dir)
+    ckpt = run_dir / "checkpoint.pt"
+    if args.distributed:
+        from .distributed import setup_distributed
+
+        setup_distributed(cfg)
+    grf_provider = None
+    if args.grf_predictor:
+        from ..grf.predictor import GRFPredictor
+
+        predictor = GRFPredictor.from_checkpoint(args.grf_predictor, cfg.env.device)
+        grf_provider = lambda env: predictor.predict(env.proprio_history)  # noqa: E731
+    trainer = Trainer(cfg, run_dir, grf_provider=grf_provider)
+    if args.resume:
+        src = Path(args.resume) if args.resume != "auto" else ckpt
+        if src.is_file():
+            trainer.load(src)
+            print(f"resumed from {src} at iteration {trainer.iteration} (stage {trainer.curriculum.stage_name})")
+        elif args.resume != "auto":
+            raise FileNotFoundError(f"--resume: checkpoint not found: {src}")
+    print(f"training {cfg.task}: {cfg.env.num_envs} worlds on {cfg.env.device}, up to iteration {cfg.max_iterations}")
+    last = trainer.train(time_budget_s=args.time_budget)
+    print(json.dumps(last))
+    return 0
+
+
+def _play(args) -> int:
+    from .play import play
+
+    metrics = play(args.checkpoint, num_envs=args.num_envs, device=args.device, seconds=args.seconds,
+                   command=tuple(args.command), record=args.record, json_path=args.json, html=args.html)  # fmt: skip
+    print(json.dumps(metrics, indent=2))
+    return 0
+
+
+def _export(args) -> int:
+    from .export import export_checkpoint
+
+    paths = export_checkpoint(args.checkpoint, args.out)
+    print(json.dumps({k: str(v) for k, v in paths.items()}, indent=2))
+    return 0
+
+
+def register(sub) -> None:
+    p = sub.add_parser("train", help="PPO training (rsl-rl) on the G1 env; resumable pieces")
+    p.add_argument("--preset", default="g1-flat", help="g1-flat (D1), g1-quiet (D2), tiny")
+    p.add_argument("--num-envs", type=int, default=4096)
+    p.add_argument("--device", default="cuda:0")
+    p.add_argument("--run-dir", default="runs/g1-flat")
+    p.add_argument("--resume", nargs="?", const="auto", default=None,
+                   help="continue from RUN_DIR/checkpoint.pt (or the given checkpoint)")  # fmt: skip
+    p.add_argument("--max-iterations", type=int, default=None)
+    p.add_argument("--time-budget", type=float, default=None, help="stop (and checkpoint) after this many seconds")
+    p.add_argument("--seed", type=int, default=None)
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a config field, e.g. --set env.rewards.impact_alpha=1e-5 --set ppo.learning_rate=5e-4")
+    p.add_argument("--grf-predictor", default=None, help="frozen GRF PINN checkpoint feeding the impact reward")
+    p.add_argument("--distributed", action="store_true", help="multi-GPU through torchrun (NCCL)")
+    p.set_defaults(func=_train)
+
+    p = sub.add_parser("play", help="roll out a checkpoint or exported policy and print locomotion/GRF metrics")
+    p.add_argument("checkpoint")
+    p.add_argument("--num-envs", type=int, default=64)
+    p.add_argument("--device", default="cpu")
+    p.add_argument("--seconds", type=float, default=20.0)
+    p.add_argument("--command", type=float, nargs=3, default=(1.2, 0.0, 0.0), metavar=("VX", "VY", "WZ"))
+    p.add_argument("--record", default=None, help="save the rollout (.rollout.npz) here")
+    p.add_argument("--html", default=None, help="write a meshcat HTML recording here")
+    p.add_argument("--json", default=None, help="write the metrics JSON here")
+    p.set_defaults(func=_play)
+
+    p = sub.add_parser("export", help="export a checkpoint's policy to TorchScript and ONNX (+ observation layout)")
+    p.add_argument("checkpoint")
+    p.add_argument("--out", default="exported")
+    p.set_defaults(func=_export)

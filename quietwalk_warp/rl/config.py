@@ -1,0 +1,180 @@
+"""PPO training configuration: dataclasses with named presets, converted to rsl-rl's nested dict once, at the runner.
+
+rsl-rl-lib is pinned (5.5.1): its dict keys changed across releases.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+
+from ..envs.config import G1EnvConfig, g1_flat
+
+
+@dataclass
+class PPOConfig:
+    """rsl-rl PPO + actor/critic MLPs (mjlab G1 velocity defaults)."""
+
+    actor_hidden_dims: tuple[int, ...] = (512, 256, 128)
+    critic_hidden_dims: tuple[int, ...] = (512, 256, 128)
+    activation: str = "elu"
+    init_noise_std: float = 1.0
+    obs_normalization: bool = True
+    num_steps_per_env: int = 24
+    num_learning_epochs: int = 5
+    num_mini_batches: int = 4
+    clip_param: float = 0.2
+    gamma: float = 0.99
+    lam: float = 0.95
+    value_loss_coef: float = 1.0
+    entropy_coef: float = 0.01
+    learning_rate: float = 1e-3
+    max_grad_norm: float = 1.0
+    schedule: str = "adaptive"
+    desired_kl: float = 0.01
+
+    def to_rsl_rl(self) -> dict:
+        """The nested dict OnPolicyRunner (rsl-rl-lib 5.5.1) takes."""
+        model = lambda dims: {  # noqa: E731
+            "class_name": "rsl_rl.models.MLPModel", "hidden_dims": list(dims), "activation": self.activation,
+            "obs_normalization": self.obs_normalization,
+        }  # fmt: skip
+        actor = model(self.actor_hidden_dims)
+        actor["distribution_cfg"] = {"class_name": "rsl_rl.modules.distribution.GaussianDistribution",
+                                     "init_std": self.init_noise_std}  # fmt: skip
+        return {
+            "algorithm": {
+                "class_name": "rsl_rl.algorithms.PPO", "num_learning_epochs": self.num_learning_epochs,
+                "num_mini_batches": self.num_mini_batches, "clip_param": self.clip_param, "gamma": self.gamma,
+                "lam": self.lam, "value_loss_coef": self.value_loss_coef, "entropy_coef": self.entropy_coef,
+                "learning_rate": self.learning_rate, "max_grad_norm": self.max_grad_norm, "schedule": self.schedule,
+                "desired_kl": self.desired_kl,
+            },
+            "actor": actor,
+            "critic": model(self.critic_hidden_dims),
+            "obs_groups": {"actor": ["policy"], "critic": ["policy", "privileged"]},
+            "num_steps_per_env": self.num_steps_per_env,
+            "save_interval": 10**9,  # we write our own atomic checkpoints
+            "logger": "tensorboard",
+            "check_for_nan": True,
+        }  # fmt: skip
+
+
+@dataclass
+class CurriculumStage:
+    """One stage: applied when training reaches ``start_iteration`` (or, if ``min_tracking`` is set, once the
+    linear-velocity tracking reward (per second, normalised to [0, 1]) stays above it after that iteration)."""
+
+    name: str
+    start_iteration: int = 0
+    min_tracking: float | None = None
+    lin_vel_x: tuple[float, float] | None = None  # [m/s]
+    lin_vel_y: tuple[float, float] | None = None
+    ang_vel_z: tuple[float, float] | None = None
+    impact_alpha: float | None = None  # [1/N^2 per s]
+    footwear: tuple[str, ...] | None = None
+    reward_weights: dict[str, float] = field(default_factory=dict)
+
+
+@dataclass
+class TrainConfig:
+    task: str = "g1-flat"
+    env: G1EnvConfig = field(default_factory=lambda: g1_flat(num_envs=4096, device="cuda:0", action_mode="offset"))
+    ppo: PPOConfig = field(default_factory=PPOConfig)
+    curriculum: list[CurriculumStage] = field(default_factory=list)
+    max_iterations: int = 1500
+    seed: int = 1
+    checkpoint_every_s: float = 120.0  # [s] wall time between atomic checkpoints
+    checkpoint_every_iterations: int = 100
+    init_at_random_ep_len: bool = True
+
+    def validate(self) -> TrainConfig:
+        self.env.validate()
+        if not isinstance(self.max_iterations, int) or self.max_iterations < 1:
+            raise ValueError(f"max_iterations: expected a positive int, got {self.max_iterations!r}")
+        if self.checkpoint_every_s <= 0 or self.checkpoint_every_iterations < 1:
+            raise ValueError("checkpoint_every_s / checkpoint_every_iterations: must be positive")
+        p = self.ppo
+        for name in ("num_steps_per_env", "num_learning_epochs", "num_mini_batches"):
+            v = getattr(p, name)
+            if not isinstance(v, int) or v < 1:
+                raise ValueError(f"ppo.{name}: expected a positive int, got {v!r}")
+        for name in ("learning_rate", "init_noise_std", "clip_param", "desired_kl"):
+            v = getattr(p, name)
+            if not math.isfinite(v) or v <= 0:
+                raise ValueError(f"ppo.{name}: expected a positive number, got {v!r}")
+        if not 0 < p.gamma <= 1 or not 0 < p.lam <= 1:
+            raise ValueError("ppo.gamma / ppo.lam: must lie in (0, 1]")
+        if (self.env.num_envs * p.num_steps_per_env) % p.num_mini_batches:
+            raise ValueError("ppo.num_mini_batches: must divide num_envs * num_steps_per_env")
+        last = -1
+        for s in self.curriculum:
+            if s.start_iteration < last:
+                raise ValueError(f"curriculum: stage {s.name!r} starts before the previous one")
+            last = s.start_iteration
+        return self
+
+    def to_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_dict(cls, d: dict) -> TrainConfig:
+        d = dict(d)
+        known = {f.name for f in dataclasses.fields(cls)}
+        if set(d) - known:
+            raise ValueError(f"train config: unknown fields {sorted(set(d) - known)}")
+        if isinstance(d.get("env"), dict):
+            d["env"] = G1EnvConfig.from_dict(d["env"])
+        if isinstance(d.get("ppo"), dict):
+            d["ppo"] = PPOConfig(**{k: tuple(v) if isinstance(v, list) else v for k, v in d["ppo"].items()})
+        if isinstance(d.get("curriculum"), list):
+            d["curriculum"] = [
+                CurriculumStage(**{k: tuple(v) if isinstance(v, list) else v for k, v in s.items()})
+                if isinstance(s, dict) else s for s in d["curriculum"]
+            ]  # fmt: skip
+        return cls(**d)
+
+
+# ----------------------------------------------------------------------------------------------------- presets
+def preset_g1_flat(num_envs: int = 4096, device: str = "cuda:0") -> TrainConfig:
+    """D1: the baseline walking policy (no impact term), flat ground, barefoot, offset actions.
+
+    Commands widen in two stages so early training learns to stand and step before running at 1.5 m/s.
+    """
+    env = g1_flat(num_envs=num_envs, device=device, action_mode="offset")
+    env.commands.lin_vel_x = (-0.5, 1.0)
+    stages = [
+        CurriculumStage("walk", 0, lin_vel_x=(-0.5, 1.0), lin_vel_y=(-0.3, 0.3), ang_vel_z=(-0.8, 0.8)),
+        CurriculumStage("fast", 300, min_tracking=0.6, lin_vel_x=(-0.8, 1.5), lin_vel_y=(-0.5, 0.5),
+                        ang_vel_z=(-1.0, 1.0)),  # fmt: skip
+    ]
+    return TrainConfig(task="g1-flat", env=env, curriculum=stages)
+
+
+def preset_g1_quiet(num_envs: int = 4096, device: str = "cuda:0") -> TrainConfig:
+    """D2 (QuietWalk): D1's task plus the impact term r_impact = -alpha (f_L^2 + f_R^2), alpha raised in stages
+    (paper Sec. III-C) after walking is learnt. The forces come from the frozen GRF predictor when one is given
+    (``quietwalk train --grf-predictor``), else from the ground truth."""
+    cfg = preset_g1_flat(num_envs, device)
+    cfg.task = "g1-quiet"
+    cfg.curriculum += [
+        CurriculumStage("quiet-1", 600, min_tracking=0.6, impact_alpha=2e-6),
+        CurriculumStage("quiet-2", 900, min_tracking=0.6, impact_alpha=1e-5),
+        CurriculumStage("quiet-3", 1200, min_tracking=0.6, impact_alpha=3e-5),
+    ]
+    return cfg
+
+
+def preset_tiny(num_envs: int = 4, device: str = "cpu") -> TrainConfig:
+    """A few-world, short-rollout config for CPU tests and smoke runs."""
+    cfg = preset_g1_flat(num_envs, device)
+    cfg.task = "tiny"
+    cfg.ppo = dataclasses.replace(cfg.ppo, actor_hidden_dims=(32, 32), critic_hidden_dims=(32, 32),
+                                  num_steps_per_env=8, num_learning_epochs=1, num_mini_batches=2)  # fmt: skip
+    cfg.max_iterations = 3
+    cfg.checkpoint_every_iterations = 1
+    return cfg
+
+
+PRESETS = {"g1-flat": preset_g1_flat, "g1-quiet": preset_g1_quiet, "tiny": preset_tiny}

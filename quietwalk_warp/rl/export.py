@@ -1,0 +1,103 @@
+"""Export a trained policy for deployment: TorchScript + ONNX + a JSON of the observation/action layout."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from pathlib import Path
+
+import torch
+
+from ..envs import g1_model
+from ..io import atomic_write, atomic_write_json
+
+OBS_LAYOUT = [
+    ("q - q0", g1_model.NUM_JOINTS, "rad, joint order of envs.g1_model.JOINT_NAMES"),
+    ("qd", g1_model.NUM_JOINTS, "rad/s"),
+    ("base_ang_vel", 3, "rad/s, pelvis frame"),
+    ("projected_gravity", 3, "unit gravity vector in the pelvis frame"),
+    ("command", 3, "vx [m/s], vy [m/s], yaw rate [rad/s]"),
+    ("last_action", g1_model.NUM_JOINTS, "the previous policy output (after clipping)"),
+]
+
+
+def policy_layout(env_cfg) -> dict:
+    """What a deployment needs to build the policy input and use its output."""
+    frame = sum(n for _, n, _ in OBS_LAYOUT)
+    return {
+        "obs": {"history_length": env_cfg.history_length, "frame_size": frame,
+                "size": frame * env_cfg.history_length, "order": "oldest frame first",
+                "frame": [{"name": n, "size": k, "unit": u} for n, k, u in OBS_LAYOUT]},
+        "action": {"size": g1_model.NUM_JOINTS, "mode": env_cfg.action_mode, "clip": env_cfg.action_clip,
+                   "scale": f"{env_cfg.action_scale} * effort_limit / Kp per joint",
+                   "target": "q_des = q_cur + scale*a" if env_cfg.action_mode == "delta" else "q_des = q0 + scale*a"},
+        "control_dt": env_cfg.control_dt, "sim_dt": env_cfg.sim_dt, "gains": env_cfg.gains,
+        "gains_table": g1_model.GAIN_PRESETS[env_cfg.gains], "default_pose": g1_model.DEFAULT_POSE.tolist(),
+        "joint_names": list(g1_model.JOINT_NAMES), "action_mode": env_cfg.action_mode,
+    }  # fmt: skip
+
+
+def build_actor_from_checkpoint(ckpt_path: str | Path):
+    """The trained actor (rsl-rl MLPModel, CPU, eval mode) and the checkpoint's training config."""
+    from rsl_rl.algorithms import PPO
+
+    from ..envs.g1 import G1Env
+    from .config import TrainConfig
+    from .train import read_checkpoint
+
+    ckpt = read_checkpoint(ckpt_path)
+    cfg = TrainConfig.from_dict(ckpt["train_config"])
+    env_cfg = dataclasses.replace(cfg.env, num_envs=1, device="cpu")
+    env = G1Env(env_cfg)
+    rsl = cfg.ppo.to_rsl_rl()
+    rsl["multi_gpu"] = None
+    alg = PPO.construct_algorithm(env.get_observations(), env, rsl, "cpu")
+    alg.load(ckpt["alg"], {"actor": True}, strict=True)
+    actor = alg.get_policy()
+    actor.eval()
+    return actor, cfg, ckpt
+
+
+def export_checkpoint(ckpt_path: str | Path, out_dir: str | Path) -> dict[str, Path]:
+    actor, cfg, ckpt = build_actor_from_checkpoint(ckpt_path)
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    jit = torch.jit.script(actor.as_jit().to("cpu"))
+    pt = atomic_write(out / "policy.pt", lambda tmp: jit.save(tmp))
+    onnx_model = actor.as_onnx(verbose=False).to("cpu").eval()
+
+    def _onnx(tmp: str) -> None:
+        torch.onnx.export(onnx_model, onnx_model.get_dummy_inputs(), tmp, export_params=True, opset_version=18,
+                          input_names=onnx_model.input_names, output_names=onnx_model.output_names,
+                          dynamo=False)  # fmt: skip
+
+    onnx = atomic_write(out / "policy.onnx", _onnx)
+    meta = policy_layout(cfg.env)
+    meta.update(task=cfg.task, iteration=ckpt["iteration"], total_steps=ckpt["total_steps"],
+                train_time_s=ckpt["train_time_s"], git=ckpt.get("git"),
+                metrics=(ckpt.get("history") or [{}])[-1])  # fmt: skip
+    js = atomic_write_json(out / "policy.json", meta)
+    return {"torchscript": pt, "onnx": onnx, "layout": js}
+
+
+def load_exported_policy(path: str | Path):
+    """(callable obs[N, size] -> actions[N, 29], layout dict) from a TorchScript export and its JSON."""
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"policy not found: {path}")
+    meta_path = path.with_suffix(".json")
+    meta = json.loads(meta_path.read_text()) if meta_path.is_file() else {}
+    try:
+        module = torch.jit.load(str(path), map_location="cpu")
+    except Exception as e:
+        raise ValueError(f"policy {path}: not a TorchScript file ({e})") from e
+    module.eval()
+    size = meta.get("obs", {}).get("size")
+
+    def policy(obs: torch.Tensor) -> torch.Tensor:
+        if size is not None and obs.shape[-1] != size:
+            raise ValueError(f"policy {path.name}: expects observations of size {size}, got {obs.shape[-1]}")
+        with torch.no_grad():
+            return module(obs.to("cpu", torch.float32)).to(obs.device)
+
+    return policy, meta

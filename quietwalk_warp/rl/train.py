@@ -1,0 +1,208 @@
+"""PPO training of the G1 with rsl-rl's OnPolicyRunner, in resumable pieces.
+
+A run is a chain of pieces: each piece loads the latest checkpoint (if any), trains until its iteration or wall-time
+budget ends, and writes atomic checkpoints every ``checkpoint_every_s`` seconds / ``checkpoint_every_iterations``
+iterations. A checkpoint holds the PPO state (actor, critic, optimiser, normaliser), the iteration, the curriculum
+stage, the full env state and every RNG state, so ``--resume`` continues exactly where the run stopped.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import math
+import random
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from ..io import atomic_torch_save, atomic_write_json, git_revision
+from .config import TrainConfig
+from .curriculum import Curriculum
+
+CHECKPOINT_FORMAT, CHECKPOINT_VERSION = "quietwalk-ppo-checkpoint", 1
+
+
+def seed_everything(seed: int) -> None:
+    random.seed(seed)
+    np.random.seed(seed)
+    torch.manual_seed(seed)
+
+
+def _rng_state() -> dict:
+    s = {"python": random.getstate(), "numpy": np.random.get_state(), "torch": torch.get_rng_state()}
+    if torch.cuda.is_available():
+        s["cuda"] = torch.cuda.get_rng_state_all()
+    return s
+
+
+def _set_rng_state(s: dict) -> None:
+    random.setstate(s["python"])
+    np.random.set_state(s["numpy"])
+    torch.set_rng_state(s["torch"])
+    if "cuda" in s and torch.cuda.is_available():
+        torch.cuda.set_rng_state_all(s["cuda"])
+
+
+def read_checkpoint(path: str | Path) -> dict:
+    """Load and check a checkpoint; a corrupted or foreign file raises ValueError naming the problem."""
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"checkpoint not found: {path}")
+    try:
+        ckpt = torch.load(path, map_location="cpu", weights_only=False)
+    except Exception as e:
+        raise ValueError(f"checkpoint {path}: unreadable ({type(e).__name__}: {e})") from e
+    if not isinstance(ckpt, dict) or ckpt.get("format") != CHECKPOINT_FORMAT:
+        raise ValueError(f"checkpoint {path}: not a QuietWalk PPO checkpoint")
+    if int(ckpt.get("version", 0)) > CHECKPOINT_VERSION:
+        raise ValueError(f"checkpoint {path}: version {ckpt.get('version')} is newer than this library supports")
+    return ckpt
+
+
+class Trainer:
+    """Env + OnPolicyRunner + curriculum + checkpoints."""
+
+    def __init__(self, cfg: TrainConfig, run_dir: str | Path, *, grf_provider=None, quiet: bool = False):
+        from rsl_rl.runners import OnPolicyRunner
+
+        from ..envs.g1 import G1Env
+
+        self.cfg = cfg.validate()
+        self.run_dir = Path(run_dir)
+        self.run_dir.mkdir(parents=True, exist_ok=True)
+        self.quiet = quiet
+        seed_everything(cfg.seed)
+        cfg.env.seed = cfg.seed
+        self.env = G1Env(cfg.env, grf_provider=grf_provider)
+        self.rsl_cfg = cfg.ppo.to_rsl_rl()
+        with contextlib.redirect_stdout(io.StringIO()):
+            self.runner = OnPolicyRunner(self.env, self.rsl_cfg, log_dir=str(self.run_dir / "tb"), device=cfg.env.device)
+        self.curriculum = Curriculum(cfg.curriculum)
+        self.curriculum.update(0, self.env, 0.0)
+        self.iteration = 0
+        self.total_steps = 0
+        self.train_time_s = 0.0
+        self.history: list[dict] = []
+        self._started = False
+
+    # ------------------------------------------------------------------------------------------------ checkpoints
+    def save(self, path: str | Path | None = None, *, light: bool = False) -> Path:
+        """Write the checkpoint atomically. ``light`` leaves out the env state (a few MB per 1k worlds): a run resumed
+        from it continues with the same networks, optimiser, iteration and stage but freshly reset worlds."""
+        path = Path(path) if path else self.run_dir / "checkpoint.pt"
+        ckpt = {
+            "format": CHECKPOINT_FORMAT, "version": CHECKPOINT_VERSION, "iteration": self.iteration,
+            "total_steps": self.total_steps, "train_time_s": self.train_time_s, "alg": self.runner.alg.save(),
+            "train_config": self.cfg.to_dict(), "curriculum": self.curriculum.state_dict(),
+            "env_state": self.env.state_dict(), "rng": _rng_state(), "git": git_revision(), "history": self.history,
+            "obs_dims": {k: int(v.shape[-1]) for k, v in self.env.get_observations().items()},
+        }  # fmt: skip
+        if light:
+            del ckpt["env_state"]
+        atomic_torch_save(path, ckpt)
+        atomic_write_json(self.run_dir / "config.json", self.cfg.to_dict())
+        return path
+
+    def load(self, path: str | Path) -> None:
+        ckpt = read_checkpoint(path)
+        dims = {k: int(v.shape[-1]) for k, v in self.env.get_observations().items()}
+        if ckpt.get("obs_dims") != dims:
+            raise ValueError(f"checkpoint {path}: observation sizes {ckpt.get('obs_dims')} differ from this env's {dims}")
+        saved_envs = ckpt["train_config"]["env"]["num_envs"]
+        try:
+            self.runner.alg.load(ckpt["alg"], None, strict=True)
+        except RuntimeError as e:
+            raise ValueError(f"checkpoint {path}: network does not match this config ({e})") from e
+        exact = saved_envs == self.env.num_envs and "env_state" in ckpt
+        if exact:
+            self.env.load_state_dict(ckpt["env_state"])
+        self.curriculum.load_state_dict(ckpt["curriculum"], self.env)
+        self.iteration = int(ckpt["iteration"])
+        self.total_steps = int(ckpt["total_steps"])
+        self.train_time_s = float(ckpt["train_time_s"])
+        self.history = list(ckpt.get("history", []))
+        _set_rng_state(ckpt["rng"])
+        self._started = exact  # the same worlds continue: no random episode-length init
+
+    # ------------------------------------------------------------------------------------------------ training
+    def tracking(self) -> float:
+        """Mean linear-velocity tracking reward per second of the last finished episodes, normalised to [0, 1]."""
+        w = self.cfg.env.rewards.weights.get("track_lin_vel_xy", 0.0)
+        v = self.env._log.get("Episode_Reward/track_lin_vel_xy")
+        return float(v) / w if w and v is not None else 0.0
+
+    def train(self, iterations: int | None = None, time_budget_s: float | None = None) -> dict:
+        """Train until ``max_iterations`` (or ``iterations`` more) or the wall-time budget; checkpoint as we go."""
+        runner, alg, env, cfg = self.runner, self.runner.alg, self.env, self.cfg
+        end = cfg.max_iterations if iterations is None else min(cfg.max_iterations, self.iteration + iterations)
+        if not self._started and cfg.init_at_random_ep_len:
+            env.episode_length_buf.copy_(torch.randint_like(env.episode_length_buf, high=int(env.max_episode_length)))
+        self._started = True
+        runner.logger.init_logging_writer()
+        alg.train_mode()
+        obs = env.get_observations().to(runner.device)
+        steps_per_it = cfg.ppo.num_steps_per_env * env.num_envs
+        wall0 = last_ckpt = time.perf_counter()
+        piece_start = self.iteration
+        while self.iteration < end:
+            t0 = time.perf_counter()
+            with torch.inference_mode():
+                for _ in range(cfg.ppo.num_steps_per_env):
+                    actions = alg.act(obs)
+                    obs, rewards, dones, extras = env.step(actions.to(env.device))
+                    alg.process_env_step(obs, rewards, dones, extras)
+                    runner.logger.process_env_step(rewards, dones, extras, None)
+                collect = time.perf_counter() - t0
+                alg.compute_returns(obs)
+            t1 = time.perf_counter()
+            losses = alg.update()
+            learn = time.perf_counter() - t1
+            bad = [k for k, v in losses.items() if not math.isfinite(float(v))]
+            if bad:
+                raise FloatingPointError(f"iteration {self.iteration}: non-finite losses {bad}; last checkpoint kept")
+            with contextlib.redirect_stdout(io.StringIO()):
+                runner.logger.log(it=self.iteration, start_it=piece_start, total_it=end, collect_time=collect,
+                                  learn_time=learn, loss_dict=losses, learning_rate=alg.learning_rate,
+                                  action_std=alg.get_policy().output_std, rnd_weight=None)  # fmt: skip
+            self.iteration += 1
+            self.total_steps += steps_per_it
+            self.train_time_s += collect + learn
+            track = self.tracking()
+            if self.curriculum.update(self.iteration, env, track) and not self.quiet:
+                print(f"  curriculum: entering stage {self.curriculum.stage_name!r} at iteration {self.iteration}")
+            row = self._progress(collect, learn, steps_per_it, track, end, wall0, piece_start)
+            now = time.perf_counter()
+            budget_over = time_budget_s is not None and now - wall0 > time_budget_s
+            if (now - last_ckpt > cfg.checkpoint_every_s or self.iteration % cfg.checkpoint_every_iterations == 0
+                    or self.iteration >= end or budget_over):  # fmt: skip
+                self.history.append(row)
+                self.save()
+                last_ckpt = now
+            if budget_over:
+                if not self.quiet:
+                    print(f"  time budget of {time_budget_s:.0f} s reached at iteration {self.iteration}; checkpointed")
+                break
+        return self.history[-1] if self.history else {}
+
+    def _progress(self, collect, learn, steps_per_it, track, end, wall0, piece_start) -> dict:
+        log = self.env._log
+        rew = float(np.mean(self.runner.logger.rewbuffer)) if len(self.runner.logger.rewbuffer) else float("nan")
+        ep_len = float(np.mean(self.runner.logger.lenbuffer)) if len(self.runner.logger.lenbuffer) else float("nan")
+        sps = steps_per_it / (collect + learn)
+        done_its = self.iteration - piece_start
+        eta = (time.perf_counter() - wall0) / max(done_its, 1) * (end - self.iteration)
+        row = {
+            "iteration": self.iteration, "steps": self.total_steps, "steps_per_s": round(sps, 1),
+            "collect_s": round(collect, 3), "learn_s": round(learn, 3), "mean_reward": round(rew, 3),
+            "mean_episode_length": round(ep_len, 1), "tracking": round(track, 3),
+            "fall_rate": round(float(log["Episode_Termination/fall"]), 5), "stage": self.curriculum.stage_name,
+            "landing_force_N": round(float(log["Metrics/landing_force"]), 1), "train_time_s": round(self.train_time_s, 1),
+        }  # fmt: skip
+        if not self.quiet and (self.iteration % 10 == 0 or self.iteration == end or done_its <= 2):
+            print(f"it {self.iteration:5d}/{end} | {sps / 1e3:7.1f} k steps/s | reward {rew:8.3f} | ep len {ep_len:6.1f}"
+                  f" | track {track:.3f} | falls/step {row['fall_rate']:.4f} | stage {row['stage']} | ETA {eta / 60:5.1f} min",
+                  flush=True)  # fmt: skip
+        return row

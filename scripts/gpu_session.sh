@@ -1,0 +1,37 @@
+#!/usr/bin/env bash
+# GPU session steps for the device machine (after `source .gpu/p3/setup-device.sh`).
+#   bash scripts/gpu_session.sh bench            # device info, raw Newton vs env, kernels -> $OUT/bench.json
+#   bash scripts/gpu_session.sh train SECONDS    # one resumable D1 training piece -> $OUT (light checkpoint, export)
+set -uo pipefail
+mode=${1:-bench}
+RUN=${RUN:-/tmp/qw/d1}
+PRESET=${PRESET:-g1-flat}
+NENV=${NENV:-4096}
+mkdir -p "$RUN" "$OUT"
+nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader
+python -m quietwalk_warp.cli --version
+case "$mode" in
+  bench)
+    python -m quietwalk_warp.cli bench env --device cuda:0 --num-envs "${COUNTS:-1024,4096,8192}" --seconds 3 \
+      --json "$OUT/bench.json" 2>&1 | tail -60
+    python -m quietwalk_warp.cli bench kernels --device cuda:0 --num-envs 4096,65536 --json "$OUT/bench_kernels.json" 2>&1 | tail -40 || true
+    ;;
+  train)
+    secs=${2:-480}
+    # a fresh machine: continue from the light checkpoint carried in the repo, if any
+    if [ ! -f "$RUN/checkpoint.pt" ] && [ -f ".gpu/run/$PRESET/checkpoint.pt" ]; then cp ".gpu/run/$PRESET/checkpoint.pt" "$RUN/"; fi
+    python -m quietwalk_warp.cli train --preset "$PRESET" --num-envs "$NENV" --device cuda:0 --run-dir "$RUN" \
+      --resume --time-budget "$secs" ${TRAIN_ARGS:-} 2>&1 | grep -v "^Module\|Could not find git" | tail -80
+    python - <<PY
+from quietwalk_warp.rl.train import Trainer, read_checkpoint
+import torch, json
+ck = read_checkpoint("$RUN/checkpoint.pt")
+ck.pop("env_state", None)
+torch.save(ck, "$OUT/checkpoint_light.pt")
+json.dump(ck["history"], open("$OUT/history.json", "w"))
+print("light checkpoint at iteration", ck["iteration"])
+PY
+    python -m quietwalk_warp.cli export "$RUN/checkpoint.pt" --out "$OUT/export" 2>&1 | tail -5
+    ;;
+esac
+ls -la "$OUT"
