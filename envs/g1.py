@@ -89,6 +89,7 @@ class G1Env(VecEnv):
     def _make_buffers(self) -> None:
         n, d, j, cfg = self.num_envs, self.device, g1_model.NUM_JOINTS, self.cfg
         z = lambda *shape, dtype=torch.float32: torch.zeros(*shape, dtype=dtype, device=d)  # noqa: E731
+        self._down = torch.tensor([0.0, 0.0, -1.0], device=d).expand(n, 3)
         self.generator = torch.Generator(device=d)
         self.generator.manual_seed(cfg.seed)
         self.default_q = torch.as_tensor(g1_model.DEFAULT_POSE, device=d)
@@ -135,7 +136,7 @@ class G1Env(VecEnv):
         self.base_quat = jq[:, 3:7]
         self.base_lin_vel = quat_rotate_inverse(self.base_quat, jqd[:, :3])
         self.base_ang_vel = quat_rotate_inverse(self.base_quat, jqd[:, 3:6])
-        down = torch.tensor([0.0, 0.0, -1.0], device=self.device).expand(self.num_envs, 3)
+        down = self._down
         self.projected_gravity = quat_rotate_inverse(self.base_quat, down)
         foot_quat = self._body_q[:, self.sim.foot_body, 3:7]
         self.foot_gravity = quat_rotate_inverse(foot_quat, down[:, None, :].expand(-1, 2, -1))
@@ -278,11 +279,16 @@ class G1Env(VecEnv):
         c, n = self.cfg.commands, self.num_envs
         self._command_timer -= self.dt
         due = self._command_timer <= 0.0
+        ranges = (c.fixed, c.lin_vel_x, c.lin_vel_y, c.ang_vel_z)
+        if getattr(self, "_command_ranges_key", None) != ranges:  # host->device only when the ranges change
+            self._command_ranges_key = ranges
+            self._command_lo = torch.tensor([c.lin_vel_x[0], c.lin_vel_y[0], c.ang_vel_z[0]], device=self.device)
+            self._command_hi = torch.tensor([c.lin_vel_x[1], c.lin_vel_y[1], c.ang_vel_z[1]], device=self.device)
+            self._command_fixed = None if c.fixed is None else torch.tensor(c.fixed, device=self.device)
         if c.fixed is not None:
-            new = torch.tensor(c.fixed, device=self.device).expand(n, 3)
+            new = self._command_fixed.expand(n, 3)
         else:
-            lo = torch.tensor([c.lin_vel_x[0], c.lin_vel_y[0], c.ang_vel_z[0]], device=self.device)
-            hi = torch.tensor([c.lin_vel_x[1], c.lin_vel_y[1], c.ang_vel_z[1]], device=self.device)
+            lo, hi = self._command_lo, self._command_hi
             new = lo + (hi - lo) * self._rand(n, 3)
             new = torch.where(self._rand(n, 1) < c.standing_fraction, torch.zeros_like(new), new)
         self.commands.copy_(torch.where(due[:, None], new, self.commands))
