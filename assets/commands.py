@@ -42,8 +42,10 @@ def _build(args: argparse.Namespace) -> int:
         paths = export_footwear(left, right, args.out)
         if not args.no_g1:
             paths["g1_mjcf"] = export_g1_mjcf((left, right), args.out, mjcf_path=args.g1_mjcf)
-        summary[name] = {"folder": str(paths["manifest"].parent), "mass_left": round(left.mass, 4),
-                         "sole_drop": left.sole_drop, "part_masses": {k: round(v, 4) for k, v in left.part_masses.items()},
-                         "files": sorted(p.name for p in paths.values())}  # fmt: skip
+        summary[name] = {
+            "folder": str(paths["manifest"].parent), "mass_left": round(left.mass, 4), "sole_drop": left.sole_drop,
+            "part_masses": {k: round(v, 4) for k, v in left.part_masses.items()},
+            "files": sorted(p.name for p in paths.values()),
+        }  # fmt: skip
     print(json.dumps(summary, indent=2))
     return 0

@@ -152,60 +152,70 @@ class FootwearParams:
             bad("sole_contact", "must be a SoleContact or None")
         for f in dataclasses.fields(self):
             v = getattr(self, f.name)
-            if isinstance(v, float) and not np.isfinite(v):
-                bad(f.name, "must be finite")
+            if f.type in ("float", "float | None") and not (v is None and f.type == "float | None"):
+                if isinstance(v, bool) or not isinstance(v, (int, float)):
+                    bad(f.name, "must be a number")
+                if not np.isfinite(v):
+                    bad(f.name, "must be finite")
         for name in ("rubber_density", "midsole_density", "heel_density", "sphere_radius"):
             if getattr(self, name) <= 0:
                 bad(name, "must be positive")
         if self.unified_density is not None and not self.unified_density > 0:
             bad("unified_density", "must be positive or None")
-        if not isinstance(self.hull_max_vertices, int) or not (self.hull_max_vertices == 0 or 8 <= self.hull_max_vertices <= 4096):
+        n_hull = self.hull_max_vertices
+        if isinstance(n_hull, bool) or not isinstance(n_hull, int) or not (n_hull == 0 or 8 <= n_hull <= 4096):
             bad("hull_max_vertices", "must be 0 (full hull) or an integer in [8, 4096]")
         if self.sphere_radius > 0.02:
             bad("sphere_radius", "must be <= 0.02 m")
-        if self.barefoot:
-            return
+        if not self.barefoot:
+            self._validate_shoe(bad)
+
+    def _validate_shoe(self, bad) -> None:
         foot_length = geo.FOOT_X_RANGE[1] - geo.FOOT_X_RANGE[0]
+        plate_drop = geo.BAREFOOT_CONTACT_Z - geo.FOOT_SOLE_Z  # the foot plate reaches 0.41 mm below the plane
         for name in ("outsole_length", "outsole_width", "heel_width", "forefoot_length", "heel_tip_length",
                      "heel_tip_width", "heel_top_length", "heel_top_width"):  # fmt: skip
             if getattr(self, name) <= 0:
                 bad(name, "must be positive")
-        for name in ("toe_spring", "heel_height", "rear_margin", "upper_height", "rubber_thickness"):
+        for name in ("outsole_thickness", "toe_spring", "heel_height", "rear_margin", "upper_height",
+                     "rubber_thickness", "sphere_inset"):  # fmt: skip
             if getattr(self, name) < 0:
                 bad(name, "must not be negative")
-        if self.outsole_thickness < 0:
-            bad("outsole_thickness", "must not be negative")
         if self.rear_margin < MIN_WALL:
             bad("rear_margin", f"must be >= {MIN_WALL} m (outsole behind the foot's heel)")
-        if self.outsole_length < foot_length + self.rear_margin + MIN_WALL:
-            bad("outsole_length", f"too short for the {foot_length:.3f} m G1 foot plate "
-                                  f"(needs >= {foot_length + self.rear_margin + MIN_WALL:.3f} m)")  # fmt: skip
-        if self.outsole_width < 2 * (geo.FOOT_HALF_WIDTH + MIN_WALL):
-            bad("outsole_width", f"too narrow for the G1 foot plate (needs >= {2 * (geo.FOOT_HALF_WIDTH + MIN_WALL):.3f} m)")
-        if self.heel_width < 2 * (geo.FOOT_HEEL_HALF_WIDTH + MIN_WALL) or self.heel_width > self.outsole_width:
-            bad("heel_width", f"must lie in [{2 * (geo.FOOT_HEEL_HALF_WIDTH + MIN_WALL):.3f}, outsole_width] m")
+        need = foot_length + self.rear_margin + MIN_WALL
+        if self.outsole_length < need:
+            bad("outsole_length", f"too short for the {foot_length:.3f} m G1 foot plate (needs >= {need:.3f} m)")
+        need = 2 * (geo.FOOT_HALF_WIDTH + MIN_WALL)
+        if self.outsole_width < need:
+            bad("outsole_width", f"too narrow for the G1 foot plate (needs >= {need:.3f} m)")
+        need = 2 * (geo.FOOT_HEEL_HALF_WIDTH + MIN_WALL)
+        if not need <= self.heel_width <= self.outsole_width:
+            bad("heel_width", f"must lie in [{need:.3f} m, outsole_width] (the G1 heel pad)")
         if not 0.5 * self.heel_width <= self.forefoot_length <= self.outsole_length - self.heel_width:
             bad("forefoot_length", "must lie in [heel_width / 2, outsole_length - heel_width]")
-        x_front = self.x_rear + self.outsole_length
-        if not 0.06 <= self.toe_spring_start <= geo.FOOT_X_RANGE[1] - self.sphere_radius:
-            bad("toe_spring_start", f"must lie in [0.06, {geo.FOOT_X_RANGE[1] - self.sphere_radius:.3f}] m (under the forefoot)")
-        plate_tip_lift = float(geo.toe_spring_lift(geo.FOOT_X_RANGE[1], self.toe_spring_start, x_front, self.toe_spring))
-        sole_under_foot = self.outsole_thickness if self.heel_height == 0 else self.heel_height
-        if self.outsole_thickness < MIN_SOLE + (geo.BAREFOOT_CONTACT_Z - geo.FOOT_SOLE_Z):
-            bad("outsole_thickness", f"must be >= {MIN_SOLE + geo.BAREFOOT_CONTACT_Z - geo.FOOT_SOLE_Z:.4f} m "
+        hi = geo.FOOT_X_RANGE[1] - self.sphere_radius
+        if not 0.06 <= self.toe_spring_start <= hi:
+            bad("toe_spring_start", f"must lie in [0.06, {hi:.3f}] m (under the forefoot)")
+        if self.sphere_inset < self.sphere_radius:
+            bad("sphere_inset", "must be >= sphere_radius (spheres inside the outsole)")
+        if self.outsole_thickness < MIN_SOLE + plate_drop:
+            bad("outsole_thickness", f"must be >= {MIN_SOLE + plate_drop:.4f} m "
                                      "(the foot plate reaches 0.4 mm below the barefoot contact plane)")  # fmt: skip
         if self.outsole_thickness > 0.06:
             bad("outsole_thickness", "must be <= 0.06 m (use heel_height for a taller heel)")
-        if sole_under_foot - plate_tip_lift - (geo.BAREFOOT_CONTACT_Z - geo.FOOT_SOLE_Z) < MIN_SOLE:
+        if not plate_drop + OVERLAP <= self.upper_height <= 0.05:
+            bad("upper_height", "must lie in [0.001, 0.05] m (a rim that grips the foot plate, not a boot)")
+        x_front = self.x_rear + self.outsole_length
+        tip_lift = float(geo.toe_spring_lift(geo.FOOT_X_RANGE[1], self.toe_spring_start, x_front, self.toe_spring))
+        flat = self.heel_height == 0
+        under_foot = self.outsole_thickness if flat else self.heel_height
+        if under_foot - tip_lift - plate_drop < MIN_SOLE:
             bad("toe_spring", f"too large: less than {MIN_SOLE} m of sole would remain under the foot's toe")
-        top_at_toe = self.upper_height + sole_under_foot if self.heel_height == 0 else self.heel_height - self.outsole_thickness
+        top_at_toe = self.upper_height + under_foot if flat else self.heel_height - self.outsole_thickness
         if top_at_toe - self.toe_spring < MIN_SOLE:
             bad("toe_spring", "too large: the sole would vanish at the toe tip")
-        if self.upper_height < geo.BAREFOOT_CONTACT_Z - geo.FOOT_SOLE_Z + OVERLAP:
-            bad("upper_height", "must be >= 0.001 m so that the rim grips the foot plate")
-        if self.upper_height > 0.05:
-            bad("upper_height", "must be <= 0.05 m (a solid rim, not a boot)")
-        if self.heel_height == 0:
+        if flat:
             if self.rubber_thickness > self.outsole_thickness:
                 bad("rubber_thickness", "must be <= outsole_thickness")
             return
@@ -215,12 +225,11 @@ class FootwearParams:
         if self.heel_height > 0.45 * self.outsole_length:
             bad("heel_height", f"taller than the shoe allows: at most 0.45 * outsole_length = "
                                f"{0.45 * self.outsole_length:.3f} m")  # fmt: skip
-        if self.heel_tip_length > self.heel_top_length:
-            bad("heel_tip_length", "must be <= heel_top_length")
-        if self.heel_tip_width > self.heel_top_width:
-            bad("heel_tip_width", "must be <= heel_top_width")
-        if self.heel_tip_length < 0.004 or self.heel_tip_width < 0.004:
-            bad("heel_tip_length" if self.heel_tip_length < 0.004 else "heel_tip_width", "must be >= 0.004 m")
+        for tip, top in (("heel_tip_length", "heel_top_length"), ("heel_tip_width", "heel_top_width")):
+            if getattr(self, tip) > getattr(self, top):
+                bad(tip, f"must be <= {top}")
+            if getattr(self, tip) < 0.004:
+                bad(tip, "must be >= 0.004 m")
         if self.heel_x - 0.5 * self.heel_top_length < self.x_rear + MIN_WALL:
             bad("heel_x", "the heel post would stick out behind the outsole")
         if self.platform_start < self.heel_x + 0.5 * self.heel_top_length + 0.01:
@@ -320,7 +329,9 @@ class FootwearAsset:
         return f"{self.side}_ankle_roll_link"
 
 
-def build_footwear(footwear: str | FootwearParams, side: str = "left", *, mjcf_path: str | None = None) -> FootwearAsset:
+def build_footwear(
+    footwear: str | FootwearParams, side: str = "left", *, mjcf_path: str | None = None
+) -> FootwearAsset:
     """Build (or fetch from the in-memory cache) the foot+shoe link of one side.
 
     Args:
@@ -377,18 +388,33 @@ def _outline(params: FootwearParams) -> np.ndarray:
                                  params.forefoot_length)  # fmt: skip
 
 
-def _checked_outline(params: FootwearParams, foot: trimesh.Trimesh) -> np.ndarray:
-    """The outsole outline, after checking that the foot plate fits inside it with MIN_WALL to spare."""
-    outline = _outline(params)
-    inner = manifold3d.CrossSection([outline]).offset(-MIN_WALL, manifold3d.JoinType.Miter)
-    poly = np.asarray(inner.to_polygons()[0])
+def _inside_convex(poly: np.ndarray, point: np.ndarray) -> bool:
+    """Whether a point lies inside a convex counter-clockwise polygon (N, 2)."""
     edges = np.roll(poly, -1, axis=0) - poly
+    rel = point - poly
+    return bool(np.all(edges[:, 0] * rel[:, 1] - edges[:, 1] * rel[:, 0] >= 0))
+
+
+def _checked_outline(params: FootwearParams, foot: trimesh.Trimesh) -> np.ndarray:
+    """The outsole outline, after checking that the foot plate (with MIN_WALL to spare) and the heel post fit."""
+    outline = _outline(params)
+    inner = np.asarray(
+        manifold3d.CrossSection([outline]).offset(-MIN_WALL, manifold3d.JoinType.Miter).to_polygons()[0]
+    )
     for p in geo.foot_plate_outline(foot):
-        rel = p - poly
-        if np.any(edges[:, 0] * rel[:, 1] - edges[:, 1] * rel[:, 0] < 0):  # outside the convex CCW polygon
+        if not _inside_convex(inner, p):
             name = "outsole_length" if p[0] > 0.12 else ("heel_width" if p[0] < 0.0 else "outsole_width")
             raise ValueError(f"FootwearParams.{name}: the G1 foot plate point ({p[0]:.4f}, {p[1]:.4f}) m lies "
                              f"outside the outsole (or within {MIN_WALL} m of its edge); enlarge {name}")  # fmt: skip
+    if params.heel_height > 0:
+        for sx in (-0.5, 0.5):
+            for sy in (-0.5, 0.5):
+                corner = np.array([params.heel_x + sx * params.heel_top_length, sy * params.heel_top_width])
+                if not _inside_convex(outline, corner):
+                    raise ValueError(
+                        f"FootwearParams.heel_top_width: the heel post's top corner {corner.round(4)} m lies outside "
+                        "the outsole; make the heel top smaller or the heel wider"
+                    )
     return outline
 
 
@@ -444,8 +470,9 @@ def _mass_properties(
     midsole = rest - heel if "heel" in parts else rest
     pieces = [foot_mjcf]
     masses = {"foot": foot_mjcf.mass}
-    for name, solid, density in (("outsole", rubber, params.rubber_density), ("midsole", midsole, params.midsole_density),
-                                 ("heel", heel, params.heel_density)):  # fmt: skip
+    materials = (("outsole", rubber, params.rubber_density), ("midsole", midsole, params.midsole_density),
+                 ("heel", heel, params.heel_density))  # fmt: skip
+    for name, solid, density in materials:
         if solid.is_empty() or solid.volume() < geo.SLIVER_VOLUME:
             continue
         p = mesh_mass_properties(geo.to_trimesh(solid), density)

@@ -1,4 +1,4 @@
-"""Footwear exports: MJCF/URDF load in MuJoCo, USD in pxr, deterministic bytes, the full G1 MJCF stands on its spheres."""
+"""Footwear exports: MJCF/URDF load in MuJoCo, USD in pxr, deterministic bytes; the full G1 MJCF stands on spheres."""
 
 from __future__ import annotations
 
@@ -48,8 +48,8 @@ def test_mjcf_and_urdf_load_in_mujoco_with_the_recomputed_inertial(exported, nam
             assert model.body_mass[body] == pytest.approx(asset.mass, rel=1e-8)
             np.testing.assert_allclose(model.body_ipos[body], asset.com, atol=1e-9)
             np.testing.assert_allclose(_body_inertia(model, body), asset.inertia, atol=1e-9 * asset.mass)
-            meshes = {mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_MESH, i): model.mesh_vertnum[i] for i in range(model.nmesh)}
-            assert sorted(meshes.values()) == sorted([len(asset.collision_hull.vertices), len(asset.mesh.vertices)]), key
+            expected = sorted([len(asset.collision_hull.vertices), len(asset.mesh.vertices)])
+            assert sorted(model.mesh_vertnum) == expected, key
 
 
 def test_foot_mjcf_rests_on_its_hull(exported):
@@ -149,8 +149,8 @@ def test_full_g1_with_shoes_starts_on_and_stays_on_its_spheres(exported, name):
     data = mujoco.MjData(model)
     mujoco.mj_resetDataKeyframe(model, data, 0)
     mujoco.mj_forward(model, data)
-    sphere_ids = {s: [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, f"{s}_foot_{i}_{r}") for i, r in enumerate(SPHERE_ROLES)]
-                  for s in ("left", "right")}  # fmt: skip
+    geom = lambda name: mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, name)
+    sphere_ids = {s: [geom(f"{s}_foot_{i}_{r}") for i, r in enumerate(SPHERE_ROLES)] for s in ("left", "right")}
     bottoms = [min(data.geom_xpos[g, 2] - model.geom_size[g, 0] for g in ids) for ids in sphere_ids.values()]
     menagerie_keyframe_clearance = -0.0018637524  # the same for the unmodified menagerie g1.xml
     np.testing.assert_allclose(bottoms, menagerie_keyframe_clearance, atol=1e-7)

@@ -112,7 +112,8 @@ def test_mass_modes_add_up(name):
     assert per.part_masses["foot"] == pytest.approx(0.608)
     p = per.params
     shoe_v = per.shoe_mesh.volume
-    lo, hi = sorted([min(p.rubber_density, p.midsole_density, p.heel_density), max(p.rubber_density, p.midsole_density, p.heel_density)])
+    densities = (p.rubber_density, p.midsole_density, p.heel_density)
+    lo, hi = min(densities), max(densities)
     assert lo * shoe_v * 0.999 <= per.mass - 0.608 <= hi * shoe_v * 1.001
     assert np.all(np.linalg.eigvalsh(per.inertia) > 0) and np.all(np.linalg.eigvalsh(uni.inertia) > 0)
 
@@ -183,8 +184,9 @@ def test_barefoot_spheres_keep_the_menagerie_four():
     model = mujoco.MjModel.from_xml_path(str(g1_mjcf_path()))
     for side in SIDES:
         bid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, f"{side}_ankle_roll_link")
-        ref = sorted((tuple(model.geom_pos[g]) + (model.geom_size[g, 0],) for g in range(model.ngeom)
-                      if model.geom_bodyid[g] == bid and model.geom_type[g] == mujoco.mjtGeom.mjGEOM_SPHERE))  # fmt: skip
+        spheres = [g for g in range(model.ngeom)
+                   if model.geom_bodyid[g] == bid and model.geom_type[g] == mujoco.mjtGeom.mjGEOM_SPHERE]  # fmt: skip
+        ref = sorted(tuple(model.geom_pos[g]) + (model.geom_size[g, 0],) for g in spheres)
         got = sorted(map(tuple, build_footwear("barefoot", side).collision_spheres[:4]))
         np.testing.assert_allclose(got, ref, atol=1e-12)
 
@@ -235,7 +237,8 @@ def test_sole_contact_knob():
         ({"toe_spring": -0.001}, "toe_spring", "negative"),
         ({"density_mode": "magic"}, "density_mode", "one of"),
         ({"rubber_density": 0.0}, "rubber_density", "positive"),
-        ({"heel_height": 0.07, "outsole_thickness": 0.006, "heel_tip_length": 0.04}, "heel_tip_length", "heel_top_length"),
+        ({"heel_height": 0.07, "outsole_thickness": 0.006, "heel_tip_length": 0.04}, "heel_tip_length", "heel_top"),
+        ({"outsole_thickness": "thin"}, "outsole_thickness", "number"),
         ({"heel_height": 0.07, "outsole_thickness": 0.006, "platform_start": -0.02}, "platform_start", "in front"),
         ({"outsole_thickness": float("nan")}, "outsole_thickness", "finite"),
         ({"name": "a b"}, "name", "letters"),
@@ -254,6 +257,8 @@ def test_build_time_checks():
         build_footwear("flip_flop")
     with pytest.raises(ValueError, match="side"):
         build_footwear("sneaker", side="middle")
+    with pytest.raises(ValueError, match="FootwearParams.heel_top_width"):
+        build_footwear(dataclasses.replace(FOOTWEAR_PRESETS["high_heel"], heel_top_width=0.066), "left")
 
 
 def test_non_watertight_result_is_rejected(monkeypatch):
