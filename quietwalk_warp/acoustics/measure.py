@@ -1,0 +1,291 @@
+"""The footstep-noise measure: a rollout -> MNL / PNL [dBA] per microphone and world (and LZ for reference).
+
+    report = measure_rollout("walk.rollout.npz")                 # footwear/surface from meta
+    report = measure_rollout(arrays, surface="carpet", config=NoiseConfig(amplitude="speed"))
+    print(report.format_table()); report.mnl_db  # (N worlds, 2 mics: left leg, right leg)
+
+Pipeline: touchdowns (``impacts``) -> contact pulses (footwear x surface contact model) -> floor radiation to two
+leg-mounted microphones 15 cm above the floor (``radiation``) -> A (and Z) weighting + fast time weighting
+(``weighting``). MNL is the energy mean of L_AF over the walking window (= LAeq of the window, the meter starting from
+rest at its start), PNL the max of L_AF (LAFmax). Averages over worlds are arithmetic means of the dB values (the
+paper averages trials this way). A proxy for relative comparison: absolute values are not calibrated.
+
+``method="fast"`` (default) scores all worlds through ``tables``; ``method="exact"`` synthesises every world at
+audio rate (one world at a time, ~0.3 s each). ``curve_worlds`` always get audio-rate L_AF(t) curves.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import time
+from collections.abc import Mapping, Sequence
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+import numpy as np
+
+from .impacts import Pulses, Touchdowns, detect_touchdowns, impact_pulses
+from .materials import Footwear, Surface, get_footwear, get_surface
+from .radiation import microphone_distances
+from .rollout import load_rollout
+from .synthesis import LevelCurve, synthesize_world, world_levels
+from .tables import score_pulses
+from .weighting import MIN_A_WEIGHTING_RATE_HZ, level_db
+
+__all__ = ["MIC_NAMES", "NoiseConfig", "NoiseReport", "measure_rollout", "prepare_pulses"]
+
+MIC_NAMES = ("left_leg", "right_leg")
+
+
+@dataclass
+class NoiseConfig:
+    """Settings of the noise measure (validated on construction; bad values raise ValueError naming the field)."""
+
+    sample_rate_hz: float = 96000.0
+    """Audio rate [Hz] for synthesis and weighting (>= 96 kHz keeps the A-weighting exact to 20 kHz)."""
+    weighting_design: str = "matched_z"
+    """'matched_z' or 'bilinear' (see ``weighting``)."""
+    effective_mass_kg: float = 1.5
+    """Leg mass arrested within the contact [kg]: G1 foot + ankle links 0.68 kg (MJCF) + ~40% of the 1.93 kg shank
+    (est.); the footwear's mass is added."""
+    amplitude: str = "impulse"
+    """'impulse': pulse impulse = the GRF impulse over the stance onset (levels follow the simulated forces);
+    'speed': J = (1 + e) m v from the touchdown speed."""
+    onset_s: float = 0.02
+    """Stance onset [s] over which the GRF is integrated into the touchdown impulse."""
+    force_key: str = "grf_mean"
+    """Rollout array giving the vertical GRF ('grf_mean', 'grf', 'grf_max', 'grf_pred')."""
+    mic_height_m: float = 0.15
+    mic_offset_m: float = 0.05
+    """Horizontal offset [m] of each leg's microphone from that foot's sole centre (est.)."""
+    window_s: tuple[float, float] | None = None
+    """Walking window [s] from the rollout start; None: the whole rollout."""
+    method: str = "fast"
+    """'fast' (tables, all worlds batched) or 'exact' (audio-rate synthesis of every world)."""
+    resonant: bool = True
+    """Include the floor's resonant (modal) radiation, not just the forced part."""
+    modes_per_octave: int = 48
+    resonant_tail_s: float = 1.0
+    contact_stiffness_n_per_m: float | None = None
+    """Override: effective contact stiffness [N/m] of the whole foot-floor contact (no bottoming then)."""
+    contact_damping_n_s_per_m: float | None = None
+    """Override: effective contact damping [N s/m] (replaces layer and plate damping)."""
+
+    def __post_init__(self) -> None:
+        fs = float(self.sample_rate_hz)
+        if not (math.isfinite(fs) and fs >= MIN_A_WEIGHTING_RATE_HZ):
+            raise ValueError(f"sample_rate_hz must be >= {MIN_A_WEIGHTING_RATE_HZ:g} Hz, got {self.sample_rate_hz}")
+        if fs != round(fs):
+            raise ValueError(f"sample_rate_hz must be a whole number of Hz, got {fs}")
+        self.sample_rate_hz = fs
+        if self.weighting_design not in ("matched_z", "bilinear"):
+            raise ValueError(f"weighting_design must be 'matched_z' or 'bilinear', got {self.weighting_design!r}")
+        if self.amplitude not in ("impulse", "speed"):
+            raise ValueError(f"amplitude must be 'impulse' or 'speed', got {self.amplitude!r}")
+        if self.method not in ("fast", "exact"):
+            raise ValueError(f"method must be 'fast' or 'exact', got {self.method!r}")
+        for name in ("effective_mass_kg", "mic_height_m", "resonant_tail_s", "onset_s"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+                raise ValueError(f"{name} must be > 0, got {v!r}")
+        if not (math.isfinite(self.mic_offset_m) and self.mic_offset_m >= 0):
+            raise ValueError(f"mic_offset_m must be >= 0, got {self.mic_offset_m!r}")
+        if int(self.modes_per_octave) != self.modes_per_octave or self.modes_per_octave < 1:
+            raise ValueError(f"modes_per_octave must be an integer >= 1, got {self.modes_per_octave!r}")
+        for name in ("contact_stiffness_n_per_m", "contact_damping_n_s_per_m"):
+            v = getattr(self, name)
+            if v is not None and not (math.isfinite(v) and (v > 0 if "stiffness" in name else v >= 0)):
+                raise ValueError(f"{name} must be {'> 0' if 'stiffness' in name else '>= 0'}, got {v!r}")
+        if self.window_s is not None:
+            t0, t1 = (float(t) for t in self.window_s)
+            if not (math.isfinite(t0) and math.isfinite(t1) and 0.0 <= t0 < t1):
+                raise ValueError(f"window_s must be (t0, t1) with 0 <= t0 < t1, got {self.window_s!r}")
+            self.window_s = (t0, t1)
+
+
+@dataclass
+class NoiseReport:
+    """Footstep-noise levels [dB re 20 uPa]; arrays are (N worlds, 2 mics: left leg, right leg); -inf = silent."""
+
+    mnl_db: np.ndarray
+    """Mean noise level: energy mean of L_AF over the window."""
+    pnl_db: np.ndarray
+    """Peak noise level: max of L_AF (LAFmax)."""
+    lz_mean_db: np.ndarray
+    """Energy mean of L_ZF (20 Hz - 20 kHz), for reference."""
+    lz_max_db: np.ndarray
+    footwear: list[str]
+    surface: list[str]
+    touchdown_counts: np.ndarray
+    """(N, 2 feet) touchdowns in the window."""
+    window_s: tuple[float, float]
+    config: NoiseConfig
+    curves: dict[int, LevelCurve] = field(default_factory=dict)
+    """Audio-rate L_AF(t) / L_ZF(t) of the requested worlds."""
+    pressure: dict[int, np.ndarray] = field(default_factory=dict)
+    """(2, n) unweighted pressure [Pa] of the requested worlds (``keep_pressure=True``)."""
+    diagnostics: dict = field(default_factory=dict)
+
+    @property
+    def num_worlds(self) -> int:
+        return int(self.mnl_db.shape[0])
+
+    @staticmethod
+    def _mean(a: np.ndarray) -> np.ndarray:
+        finite = np.isfinite(a)
+        with np.errstate(invalid="ignore"):
+            return np.where(finite.any(0), np.where(finite, a, 0.0).sum(0) / np.maximum(finite.sum(0), 1), -np.inf)
+
+    @property
+    def mean_mnl_db(self) -> np.ndarray:
+        """(2,) arithmetic mean over worlds (silent worlds left out)."""
+        return self._mean(self.mnl_db)
+
+    @property
+    def mean_pnl_db(self) -> np.ndarray:
+        return self._mean(self.pnl_db)
+
+    def summary(self) -> dict:
+        """JSON-ready dict (-inf written as None)."""
+        clean = lambda a: [[None if not np.isfinite(v) else round(float(v), 3) for v in row] for row in a]  # noqa: E731
+        cfg = asdict(self.config)
+        return {
+            "microphones": list(MIC_NAMES),
+            "window_s": list(self.window_s),
+            "footwear": self.footwear,
+            "surface": self.surface,
+            "mnl_dba": clean(self.mnl_db),
+            "pnl_dba": clean(self.pnl_db),
+            "lz_mean_db": clean(self.lz_mean_db),
+            "lz_max_db": clean(self.lz_max_db),
+            "mean_mnl_dba": clean(self.mean_mnl_db[None])[0],
+            "mean_pnl_dba": clean(self.mean_pnl_db[None])[0],
+            "touchdown_counts": self.touchdown_counts.tolist(),
+            "config": cfg,
+            "diagnostics": self.diagnostics,
+            "note": "simulated proxy for relative comparison; absolute levels are not calibrated",
+        }
+
+    def format_table(self, world: int | None = None) -> str:
+        """Plain-text table of MNL/PNL (and LZ) per microphone, for one world or the mean over worlds."""
+        if world is None:
+            rows = [self.mean_mnl_db, self.mean_pnl_db, self._mean(self.lz_mean_db), self._mean(self.lz_max_db)]
+            head = f"mean over {self.num_worlds} worlds"
+        else:
+            if not (0 <= world < self.num_worlds):
+                raise ValueError(f"world {world} out of range (0..{self.num_worlds - 1})")
+            rows = [self.mnl_db[world], self.pnl_db[world], self.lz_mean_db[world], self.lz_max_db[world]]
+            head = f"world {world} ({self.footwear[world]} on {self.surface[world]})"
+        t0, t1 = self.window_s
+        lines = [f"{head}, window {t0:.2f}-{t1:.2f} s", f"{'':14s}{MIC_NAMES[0]:>12s}{MIC_NAMES[1]:>12s}"]
+        for label, r in zip(("MNL [dBA]", "PNL [dBA]", "LZ mean [dB]", "LZ max [dB]"), rows):
+            lines.append(f"{label:14s}" + "".join(f"{v:12.2f}" for v in r))
+        return "\n".join(lines)
+
+
+def _per_world(value, n: int, from_meta: list[str] | None, kind: str, get) -> list:
+    if value is None:
+        if from_meta is None:
+            raise ValueError(f"the rollout's meta has no '{kind}' list: pass {kind}=NAME")
+        value = from_meta
+    if isinstance(value, (str, Footwear, Surface)):
+        value = [value] * n
+    value = list(value)
+    if len(value) != n:
+        raise ValueError(f"{kind} needs one entry per world ({n}), got {len(value)}")
+    return [get(v) for v in value]
+
+
+def prepare_pulses(rollout: Mapping[str, Any], config: NoiseConfig, *, footwear=None,
+                   surface=None) -> tuple[Touchdowns, Pulses, list[Footwear], list[Surface]]:  # fmt: skip
+    """Touchdowns and pulses of a loaded rollout (``rollout.load_rollout``) under ``config``."""
+    n = rollout["contact"].shape[1]
+    fw = _per_world(footwear, n, rollout.get("footwear"), "footwear", get_footwear)
+    sf = _per_world(surface, n, rollout.get("surface"), "surface", get_surface)
+    td = detect_touchdowns(rollout["contact"], rollout["force"], rollout["foot_pos"], rollout["foot_vel"],
+                           rollout["dt"], onset_s=config.onset_s, force_name=rollout.get("force_key", "force"))  # fmt: skip
+    dist = microphone_distances(td.foot, td.foot_xy, mic_height_m=config.mic_height_m, mic_offset_m=config.mic_offset_m)
+    pulses = impact_pulses(td, fw, sf, effective_mass_kg=config.effective_mass_kg, amplitude=config.amplitude,
+                           mic_distance_m=dist, contact_stiffness_n_per_m=config.contact_stiffness_n_per_m,
+                           contact_damping_n_s_per_m=config.contact_damping_n_s_per_m)  # fmt: skip
+    return td, pulses, fw, sf
+
+
+def measure_rollout(
+    source: str | os.PathLike | Mapping[str, Any],
+    config: NoiseConfig | None = None,
+    *,
+    footwear: str | Footwear | Sequence | None = None,
+    surface: str | Surface | Sequence | None = None,
+    curve_worlds: Sequence[int] = (),
+    keep_pressure: bool = False,
+) -> NoiseReport:
+    """Score a rollout (path to ``*.rollout.npz`` or a mapping of its arrays). See the module docstring.
+
+    ``footwear`` / ``surface``: a name, preset object or one per world, overriding ``meta``.
+    """
+    config = config or NoiseConfig()
+    clock = time.perf_counter()
+    rollout = load_rollout(source, force_key=config.force_key)
+    t_steps, n = rollout["contact"].shape[:2]
+    td, pulses, fw, sf = prepare_pulses(rollout, config, footwear=footwear, surface=surface)
+    t_prep = time.perf_counter() - clock
+    duration = t_steps * rollout["dt"]
+    t0, t1 = config.window_s if config.window_s is not None else (0.0, duration)
+    if t1 > duration + 1e-9:
+        raise ValueError(f"window_s ends at {t1} s but the rollout lasts {duration} s")
+    fs = config.sample_rate_hz
+    n_samples = int(round((t1 - t0) * fs))
+    curve_worlds = sorted({int(w) for w in curve_worlds})
+    for w in curve_worlds:
+        if not (0 <= w < n):
+            raise ValueError(f"curve world {w} out of range (0..{n - 1})")
+    plates = [s.plate for s in sf]
+    synth = dict(resonant=config.resonant, modes_per_octave=config.modes_per_octave, tail_s=config.resonant_tail_s)
+
+    curves: dict[int, LevelCurve] = {}
+    pressures: dict[int, np.ndarray] = {}
+
+    def audio(w: int) -> LevelCurve:
+        p = synthesize_world(pulses, w, plates[w], fs, t0_s=t0, n_samples=n_samples, **synth)
+        if keep_pressure and w in curve_worlds:
+            pressures[w] = p
+        return world_levels(p, fs, design=config.weighting_design, t0_s=t0)
+
+    clamped = 0
+    if config.method == "fast":
+        common = dict(fs=fs, t0_s=t0, n_samples=n_samples, design=config.weighting_design, **synth)
+        a_mean, a_max, clamped = score_pulses(pulses, plates, curve="A", **common)
+        z_mean, z_max, _ = score_pulses(pulses, plates, curve="Z", **common)
+        levels = [level_db(a) for a in (a_mean, a_max, z_mean, z_max)]
+        for w in curve_worlds:
+            curves[w] = audio(w)
+    else:
+        levels = [np.full((n, 2), -np.inf) for _ in range(4)]
+        for w in range(n):
+            c = audio(w)
+            for arr, v in zip(levels, (c.mnl_db, c.pnl_db, c.lz_mean_db, c.lz_max_db)):
+                arr[w] = v
+            if w in curve_worlds:
+                curves[w] = c
+    in_window = (td.time_s >= t0) & (td.time_s < t1)
+    counts = np.zeros((n, 2), dtype=np.int64)
+    np.add.at(counts, (td.world[in_window], td.foot[in_window]), 1)
+    diag = {
+        "touchdowns": int(in_window.sum()),
+        "pulses": len(pulses),
+        "bottoming_pulses": int(pulses.bottoming.sum()),
+        "tau_ms_percentiles_5_50_95": [round(float(v) * 1e3, 3) for v in np.percentile(pulses.tau_s, [5, 50, 95])]
+        if len(pulses) else [],  # fmt: skip
+        "peak_force_n_percentiles_5_50_95": [round(float(v), 1) for v in np.percentile(pulses.peak_n, [5, 50, 95])]
+        if len(pulses) else [],  # fmt: skip
+        "tau_clamped_to_table": int(clamped),
+        "force_key": rollout["force_key"],
+        "seconds": {"prepare": round(t_prep, 3), "total": round(time.perf_counter() - clock, 3)},
+    }
+    if diag["touchdowns"] == 0:
+        diag["warning"] = "no touchdowns in the window: every level is -inf (silent)"
+    return NoiseReport(mnl_db=levels[0], pnl_db=levels[1], lz_mean_db=levels[2], lz_max_db=levels[3],
+                       footwear=[f.name for f in fw], surface=[s.name for s in sf], touchdown_counts=counts,
+                       window_s=(t0, t1), config=config, curves=curves, pressure=pressures, diagnostics=diag)  # fmt: skip
