@@ -113,7 +113,8 @@ class G1Env(VecEnv):
         self._policy_hist = z(n, cfg.history_length, self._policy_frame_dim())
         self.proprio_history = z(n, cfg.history_length, 3 * j + 6)
         self._reward_terms = {k: (REWARD_TERMS[k], w) for k, w in cfg.rewards.weights.items() if w != 0.0}
-        self.episode_sums = {k: z(n) for k in self._reward_terms}
+        self._reward_scale = torch.tensor([w * self.dt for _, w in self._reward_terms.values()], device=d)
+        self.episode_sums = z(n, len(self._reward_terms))  # (N, terms): weighted sums over the current episode
         self._log = {f"Episode_Reward/{k}": z(()) for k in self._reward_terms}
         self._log.update({k: z(()) for k in ("Episode_Termination/fall", "Episode_Termination/time_out",
                                                 "Episode_Termination/non_finite", "Metrics/landing_force",
@@ -178,12 +179,10 @@ class G1Env(VecEnv):
         fell = (self.base_pos[:, 2] < cfg.termination_height) | (tilt > cfg.termination_tilt)
         self.terminated = fell | ~finite
         time_out = self.episode_length_buf >= self.max_episode_length
-        reward = torch.zeros(self.num_envs, device=self.device)
-        for name, (term, weight) in self._reward_terms.items():
-            value = torch.nan_to_num(term(self), 0.0, 0.0, 0.0) * (weight * self.dt)
-            value = torch.where(finite, value, torch.zeros_like(value))
-            self.episode_sums[name] += value
-            reward += value
+        values = torch.stack([term(self) for term, _ in self._reward_terms.values()], dim=1) * self._reward_scale
+        values = torch.where(finite[:, None], values, torch.zeros_like(values))  # non-finite worlds score 0
+        self.episode_sums += values
+        reward = values.sum(dim=1)
         dones = self.terminated | time_out
         self._log_episodes(dones, fell & finite, time_out & ~self.terminated, ~finite)
         self._reset_worlds(dones)
@@ -228,8 +227,12 @@ class G1Env(VecEnv):
 
     def _log_episodes(self, dones, fell, time_out, non_finite) -> None:
         ep_s = self.episode_length_buf.float() * self.dt
-        for name, sums in self.episode_sums.items():
-            self._masked_mean_into(f"Episode_Reward/{name}", sums / ep_s.clamp(min=self.dt), dones)
+        count = dones.sum()
+        per_s = self.episode_sums / ep_s.clamp(min=self.dt)[:, None]
+        means = torch.sum(torch.where(dones[:, None], per_s, torch.zeros_like(per_s)), dim=0) / count.clamp(min=1)
+        for i, name in enumerate(self._reward_terms):
+            key = f"Episode_Reward/{name}"
+            self._log[key] = torch.where(count > 0, means[i], self._log[key])
         n = float(self.num_envs)
         self._log["Episode_Termination/fall"] = fell.sum().float() / n
         self._log["Episode_Termination/time_out"] = time_out.sum().float() / n
@@ -241,6 +244,8 @@ class G1Env(VecEnv):
         self._log["Metrics/grf_max"] = self.grf_max.amax(1).mean()
 
     def _reset_worlds(self, mask: torch.Tensor) -> None:
+        if self.device.type == "cpu" and not bool(mask.any()):
+            return  # free to test on the CPU; on CUDA the masked path runs unconditionally (no host sync)
         n, cfg, m = self.num_envs, self.cfg, mask[:, None]
         q = self.default_q + (2.0 * self._rand(n, g1_model.NUM_JOINTS) - 1.0) * cfg.reset_joint_noise
         yaw = (2.0 * self._rand(n) - 1.0) * math.pi if cfg.reset_yaw else torch.zeros(n, device=self.device)
@@ -262,8 +267,7 @@ class G1Env(VecEnv):
         self.contact.copy_(torch.where(m, torch.zeros_like(self.contact), self.contact))
         self.episode_length_buf.copy_(torch.where(mask, torch.zeros_like(self.episode_length_buf), self.episode_length_buf))
         self._command_timer.copy_(torch.where(mask, torch.zeros_like(self._command_timer), self._command_timer))
-        for sums in self.episode_sums.values():
-            zero(sums)
+        zero(self.episode_sums)
         frame, proprio = self._frames()
         self._policy_hist = torch.where(mask[:, None, None], frame[:, None, :].expand_as(self._policy_hist), self._policy_hist)
         self.proprio_history.copy_(
@@ -336,7 +340,8 @@ class G1Env(VecEnv):
         d["_body_qd"] = wp.to_torch(self.sim.state_0.body_qd).clone().cpu()
         d["_qacc_warmstart"] = wp.to_torch(self.sim.solver.mjw_data.qacc_warmstart).clone().cpu()
         d["_policy_hist"] = self._policy_hist.clone().cpu()
-        d["episode_sums"] = {k: v.clone().cpu() for k, v in self.episode_sums.items()}
+        d["episode_sums"] = self.episode_sums.clone().cpu()
+        d["reward_terms"] = list(self._reward_terms)
         d["log"] = {k: v.clone().cpu() for k, v in self._log.items()}
         d["generator"] = self.generator.get_state()
         d["num_envs"] = self.num_envs
@@ -350,9 +355,8 @@ class G1Env(VecEnv):
         wp.to_torch(self.sim.state_0.body_qd).copy_(d["_body_qd"].to(self.device))
         wp.to_torch(self.sim.solver.mjw_data.qacc_warmstart).copy_(d["_qacc_warmstart"].to(self.device))
         self._policy_hist = d["_policy_hist"].to(self.device)
-        for k, v in d["episode_sums"].items():
-            if k in self.episode_sums:
-                self.episode_sums[k].copy_(v.to(self.device))
+        if d.get("reward_terms") == list(self._reward_terms):
+            self.episode_sums.copy_(d["episode_sums"].to(self.device))
         self._log.update({k: v.to(self.device) for k, v in d["log"].items()})
         self.generator.set_state(d["generator"])
         self._read_state()
@@ -363,12 +367,15 @@ class G1Env(VecEnv):
         if name not in REWARD_TERMS:
             raise ValueError(f"reward term {name!r} unknown; known: {sorted(REWARD_TERMS)}")
         self.cfg.rewards.weights[name] = float(weight)
+        old = dict(zip(self._reward_terms, self.episode_sums.unbind(1)))
         if weight == 0.0:
             self._reward_terms.pop(name, None)
         else:
             self._reward_terms[name] = (REWARD_TERMS[name], float(weight))
-            self.episode_sums.setdefault(name, torch.zeros(self.num_envs, device=self.device))
             self._log.setdefault(f"Episode_Reward/{name}", torch.zeros((), device=self.device))
+        self._reward_scale = torch.tensor([w * self.dt for _, w in self._reward_terms.values()], device=self.device)
+        zeros = torch.zeros(self.num_envs, device=self.device)
+        self.episode_sums = torch.stack([old.get(k, zeros) for k in self._reward_terms], dim=1)
 
     # ------------------------------------------------------------------------------------------------ misc
     def close(self) -> None:
