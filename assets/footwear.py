@@ -131,7 +131,9 @@ class FootwearParams:
     """``unified``: one density for the merged foot+shoe (paper; default: the density that gives the barefoot
     mesh the MJCF foot mass). ``per_material``: MJCF foot inertial + shoe parts at their own densities."""
     unified_density: float | None = None
-    """Override of the unified density [kg/m^3]."""
+    """``unified`` mode: override of the one density [kg/m^3] (default: MJCF foot mass / foot mesh volume)."""
+    shoe_density: float | None = None
+    """``per_material`` mode: one density [kg/m^3] for all shoe parts (overrides rubber/midsole/heel densities)."""
     sphere_radius: float = 0.005
     sphere_inset: float = 0.008
     """Distance of the sphere centres from the outsole's edge."""
@@ -160,8 +162,9 @@ class FootwearParams:
         for name in ("rubber_density", "midsole_density", "heel_density", "sphere_radius"):
             if getattr(self, name) <= 0:
                 bad(name, "must be positive")
-        if self.unified_density is not None and not self.unified_density > 0:
-            bad("unified_density", "must be positive or None")
+        for name in ("unified_density", "shoe_density"):
+            if getattr(self, name) is not None and not getattr(self, name) > 0:
+                bad(name, "must be positive or None")
         n_hull = self.hull_max_vertices
         if isinstance(n_hull, bool) or not isinstance(n_hull, int) or not (n_hull == 0 or 8 <= n_hull <= 4096):
             bad("hull_max_vertices", "must be 0 (full hull) or an integer in [8, 4096]")
@@ -470,8 +473,9 @@ def _mass_properties(
     midsole = rest - heel if "heel" in parts else rest
     pieces = [foot_mjcf]
     masses = {"foot": foot_mjcf.mass}
-    materials = (("outsole", rubber, params.rubber_density), ("midsole", midsole, params.midsole_density),
-                 ("heel", heel, params.heel_density))  # fmt: skip
+    one = params.shoe_density
+    materials = (("outsole", rubber, one or params.rubber_density), ("midsole", midsole, one or params.midsole_density),
+                 ("heel", heel, one or params.heel_density))  # fmt: skip
     for name, solid, density in materials:
         if solid.is_empty() or solid.volume() < geo.SLIVER_VOLUME:
             continue

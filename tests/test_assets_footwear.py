@@ -116,6 +116,12 @@ def test_mass_modes_add_up(name):
     lo, hi = min(densities), max(densities)
     assert lo * shoe_v * 0.999 <= per.mass - 0.608 <= hi * shoe_v * 1.001
     assert np.all(np.linalg.eigvalsh(per.inertia) > 0) and np.all(np.linalg.eigvalsh(uni.inertia) > 0)
+    # one shoe density: the material split must add up to foot (MJCF) + the whole shoe at that density
+    one = build_footwear(dataclasses.replace(per.params, shoe_density=500.0), "left")
+    expected = combine([mjcf_body_inertial("left_ankle_roll_link"), mesh_mass_properties(one.shoe_mesh, 500.0)])
+    assert one.mass == pytest.approx(expected.mass, rel=1e-5)
+    np.testing.assert_allclose(one.com, expected.com, atol=1e-6)
+    np.testing.assert_allclose(one.inertia, expected.inertia, rtol=1e-4, atol=1e-9)
 
 
 # --- geometry ----------------------------------------------------------------------------------------------------
