@@ -25,6 +25,9 @@ from .data import FEATURE_SLICES, NUM_FEATURES, NUM_JOINTS
 from .dynamics import DynamicsKAN, PotentialKAN
 
 SEQUENCE_NETS = ("tcn", "gru")
+FEATURE_STD_FLOOR = {"q": 0.05, "qd": 0.5, "qdd": 5.0, "base_ang_vel": 0.1, "projected_gravity": 0.02}
+"""Floors of the per-feature standard deviations [rad, rad/s, rad/s^2, rad/s, 1] that standardise the Sequence-Net
+input: a joint that barely moves in the training set must not turn small test-time motions into huge inputs."""
 
 
 @dataclass
@@ -50,6 +53,8 @@ class GRFModelConfig:
     sequence_hidden: int = 128
     sequence_layers: int = 2
     sequence_kernel: int = 3
+    input_clip: float = 5.0
+    """Standardised Sequence-Net inputs z pass through input_clip * tanh(z / input_clip) (soft clip in std units)."""
     tau_eff_init_scale: float = 0.1
     """Initial scale of tau_eff relative to the effort limits."""
     dls_damping: float | None = None
@@ -73,7 +78,7 @@ class GRFModelConfig:
             raise ValueError(f"GRFModelConfig.kan_spline_order: must be >= 0, got {self.kan_spline_order}")
         if len(self.kan_grid_range) != 2 or not self.kan_grid_range[1] > self.kan_grid_range[0]:
             raise ValueError(f"GRFModelConfig.kan_grid_range: need (lo, hi) with hi > lo, got {self.kan_grid_range}")
-        for name in ("mass_eps", "potential_scale", "tau_eff_init_scale", "kan_input_min_std"):
+        for name in ("mass_eps", "potential_scale", "tau_eff_init_scale", "kan_input_min_std", "input_clip"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"GRFModelConfig.{name}: must be > 0, got {getattr(self, name)}")
         if self.sequence_net not in SEQUENCE_NETS:
@@ -167,8 +172,11 @@ class GRFPINN(nn.Module):
     # -- setup -------------------------------------------------------------------------------------------------------
     def set_normalisation(self, feature_mean: torch.Tensor, feature_std: torch.Tensor) -> None:
         """Standardise the Sequence-Net input and the KAN inputs (q; q and g) by training-set statistics (93,)."""
+        floor = torch.zeros_like(feature_std)
+        for name, value in FEATURE_STD_FLOOR.items():
+            floor[FEATURE_SLICES[name]] = value
         self.feature_mean.copy_(feature_mean)
-        self.feature_std.copy_(feature_std.clamp_min(1e-3))
+        self.feature_std.copy_(torch.maximum(feature_std, floor))
         q, g = FEATURE_SLICES["q"], FEATURE_SLICES["projected_gravity"]
         kan_std = feature_std.clamp_min(self.config.kan_input_min_std)
         self.dynamics.net.set_input_stats(feature_mean[q], kan_std[q])
@@ -218,7 +226,9 @@ class GRFPINN(nn.Module):
         if smooth is None:
             smooth = self.training and self.config.train_smooth_beta is not None
         B = features.shape[0]
-        tau_eff = self.sequence((features - self.feature_mean) / self.feature_std) * self.effort_limit
+        clip = self.config.input_clip
+        z = clip * torch.tanh((features - self.feature_mean) / (self.feature_std * clip))
+        tau_eff = self.sequence(z) * self.effort_limit
         frames = features[:, -1:] if last_only else features
         tau_eff = tau_eff[:, -1:] if last_only else tau_eff
         Hp = frames.shape[1]

@@ -1,0 +1,189 @@
+"""GRF PINN end to end on synthetic data: training lowers the loss and beats a mean predictor on held-out sessions;
+checkpoints round-trip and resume; the frozen predictor equals the model; losses and ablations; CLI smoke."""
+
+import argparse
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from quietwalk_warp.grf.evaluate import evaluate_checkpoint, grf_metrics
+from quietwalk_warp.grf.losses import ABLATIONS, LossConfig, LossWeights, ablation_weights, grf_pinn_loss
+from quietwalk_warp.grf.model import GRFModelConfig, GRFOutput
+from quietwalk_warp.grf.predictor import GRFPredictor
+from quietwalk_warp.grf.synthetic import write_synthetic_dataset
+from quietwalk_warp.grf.train import GRFTrainConfig, load_checkpoint, train_grf
+from quietwalk_warp.grf.data import load_dataset
+from quietwalk_warp.grf.windows import WindowSet
+
+TINY_MODEL = {"dynamics_hidden": (8,), "potential_hidden": (8,), "sequence_hidden": 32}
+
+
+@pytest.fixture(autouse=True, scope="module")
+def _one_torch_thread():
+    """One intra-op thread: on the shared 2-core CI box, oversubscribed OpenMP threads slow these small ops ~10x."""
+    old = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(old)
+
+
+def _config(**kw) -> GRFTrainConfig:
+    base = dict(epochs=4, batch_size=64, steps_per_epoch=10, label="grf", model=GRFModelConfig(**TINY_MODEL))
+    return GRFTrainConfig(**{**base, **kw})
+
+
+@pytest.fixture(scope="module")
+def dataset_path(tmp_path_factory):
+    return write_synthetic_dataset(tmp_path_factory.mktemp("grf") / "synth.h5", num_sessions=6, num_test_sessions=4,
+                                   steps=200, seed=1)  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def trained(dataset_path, tmp_path_factory):
+    out = tmp_path_factory.mktemp("run")
+    result = train_grf(dataset_path, out, _config(), log=None)
+    return out, result
+
+
+def test_training_lowers_loss_and_beats_mean_predictor(dataset_path, trained):
+    out, result = trained
+    first, last = result.history[0]["train"]["loss"], result.history[-1]["train"]["loss"]
+    assert last < 0.6 * first
+    assert result.history[-1]["val"]["loss"] < result.history[0]["val"]["loss"]
+    res = evaluate_checkpoint(out / "best.pt", dataset_path)
+    ds = load_dataset(dataset_path)
+    train_mean = np.concatenate([s.arrays["grf"] for s in ds.sessions if s.meta["split"] != "test"]).mean(0)
+    mean_pred = grf_metrics(np.broadcast_to(train_mean, res.target.shape), res.target)
+    for foot in ("left", "right"):
+        assert res.overall[foot]["r2"] > 0.0  # better than the held-out mean itself
+        assert res.overall[foot]["rmse"] < 0.9 * mean_pred[foot]["rmse"]
+        assert res.overall[foot]["n"] == 4 * (200 - 6 + 1)
+    assert set(res.per_mode) == {"forward", "lateral", "backward", "turn"}
+    assert (res.pred >= 0).all()  # hard clamp at evaluation
+
+
+def test_checkpoint_contents_and_round_trip(dataset_path, trained):
+    out, result = trained
+    model, ckpt = load_checkpoint(out / "best.pt")
+    assert ckpt["epoch"] == result.best_epoch
+    vals = [h["val"]["loss"] for h in result.history]
+    assert ckpt["epoch"] == int(np.argmin(vals))
+    assert GRFTrainConfig.from_dict(ckpt["config"]) == _config()
+    assert set(ckpt["stats"]) == {"feature_mean", "feature_std", "force_mean", "force_std"}
+    assert ckpt["git"] and ckpt["dls_damping"] > 0 and ckpt["dataset"]["test_sessions"]
+    ds = load_dataset(dataset_path)
+    windows = WindowSet([s for s in ds.sessions if s.meta["split"] == "test"], history=6, label="grf")
+    batch = windows.gather(torch.arange(0, len(windows), 97))["features"]
+    again, _ = load_checkpoint(out)  # a run folder loads its best.pt
+    with torch.no_grad():
+        a = model(batch).force
+        b = again(batch).force
+    torch.testing.assert_close(a, b, rtol=0, atol=0)
+    assert json.loads((out / "config.json").read_text())["epochs"] == 4
+
+
+def test_resume_continues_identically(dataset_path, tmp_path):
+    cfg = _config(epochs=3, steps_per_epoch=3)
+    full = train_grf(dataset_path, tmp_path / "full", cfg, log=None)
+    train_grf(dataset_path, tmp_path / "part", _config(epochs=2, steps_per_epoch=3), log=None)
+    logs = []
+    resumed = train_grf(dataset_path, tmp_path / "part", cfg, log=logs.append)
+    assert "resuming" in logs[0] and len(resumed.history) == 3
+    assert resumed.history[-1]["train"]["loss"] == pytest.approx(full.history[-1]["train"]["loss"], rel=1e-5)
+    with pytest.raises(ValueError, match="different config"):
+        train_grf(dataset_path, tmp_path / "part", _config(epochs=3, steps_per_epoch=3, lr=5e-4), log=None)
+
+
+def test_predictor_matches_model_and_keeps_shapes(dataset_path, trained):
+    out, _ = trained
+    predictor = GRFPredictor.from_checkpoint(out / "best.pt", "cpu")
+    ds = load_dataset(dataset_path)
+    windows = WindowSet(ds.sessions[-2:], history=6, label="grf")
+    history = windows.gather(torch.arange(16))["features"]
+    got = predictor.predict(history)
+    model, _ = load_checkpoint(out / "best.pt")
+    with torch.no_grad():
+        expected = model(history, last_only=True).force[:, -1]
+        full = model(history).force[:, -1]  # all frames: the last frame is the same
+    assert got.shape == (16, 2)
+    torch.testing.assert_close(got, expected, rtol=1e-5, atol=1e-4)
+    torch.testing.assert_close(full, expected, rtol=1e-5, atol=1e-4)
+    assert not any(p.requires_grad for p in predictor.model.parameters())
+    with pytest.raises(ValueError, match="fixed shapes"):
+        predictor.predict(history[:8])
+    with pytest.raises(ValueError, match="history must be"):
+        predictor.predict(history[:, :5])
+
+
+def _fake_output(force, tau_c, jac):
+    return GRFOutput(force=force, tau_c=tau_c, jacobian=jac, tau_eff=torch.zeros_like(tau_c))
+
+
+def test_loss_terms_follow_the_paper():
+    torch.manual_seed(0)
+    B, H, n = 3, 6, 29
+    jac = torch.randn(B, H, 2, n) * 0.1
+    force = 50 + torch.rand(B, H, 2) * 300  # left foot in stance (> the 20 N contact threshold)
+    tau_c = torch.einsum("bhfn,bhf->bhn", jac, force)  # exactly J^T f: L_dyn = 0
+    target = force.clone()
+    target[:, :, 1] = 0.0  # right foot in swing
+    mean, std, eff = torch.tensor([150.0, 150.0]), torch.tensor([100.0, 100.0]), torch.full((n,), 50.0)
+    cfg = LossConfig(weights=LossWeights(grf=1, dyn=1, swing=1, smooth=1))
+    total, t = grf_pinn_loss(_fake_output(force, tau_c, jac), target, force_mean=mean, force_std=std,
+                             effort_limit=eff, config=cfg)  # fmt: skip
+    assert float(t["dyn"]) == pytest.approx(0.0, abs=1e-10)
+    expected_grf = ((force[..., 1] / 100.0) ** 2).mean()
+    assert float(t["grf"]) == pytest.approx(float(expected_grf), rel=1e-5)
+    assert float(t["swing"]) == pytest.approx(float(expected_grf), rel=1e-5)  # (f~ - 0~) = f / sigma in swing
+    smooth = ((force[:, 1:] - force[:, :-1]) / 100.0).square().sum(-1).mean()
+    assert float(t["smooth"]) == pytest.approx(float(smooth), rel=1e-5)
+    assert float(total) == pytest.approx(sum(float(v) for v in t.values()), rel=1e-5)
+    raw = LossConfig(weights=LossWeights(smooth=1), normalise_smooth=False)
+    _, t2 = grf_pinn_loss(_fake_output(force, tau_c, jac), target, force_mean=mean, force_std=std,
+                          effort_limit=eff, config=raw)  # fmt: skip
+    assert float(t2["smooth"]) == pytest.approx(float(smooth) * 1e4, rel=1e-5)  # paper units: N^2
+    _, t1 = grf_pinn_loss(_fake_output(force[:, :1], tau_c[:, :1], jac[:, :1]), target[:, :1], force_mean=mean,
+                          force_std=std, effort_limit=eff, config=cfg)  # fmt: skip
+    assert float(t1["smooth"]) == 0.0  # single-step input
+
+
+def test_ablation_configs_drop_one_term_each():
+    base = LossWeights(grf=1.0, dyn=2.0, swing=3.0, smooth=4.0)
+    dropped = {name: [k for k in ("grf", "dyn", "swing", "smooth") if getattr(ablation_weights(name, base), k) == 0]
+               for name in ABLATIONS}  # fmt: skip
+    assert dropped == {"C1": [], "C2": ["grf"], "C3": ["dyn"], "C4": ["swing"], "C5": ["smooth"]}
+    with pytest.raises(ValueError, match="C9"):
+        ablation_weights("C9")
+    with pytest.raises(ValueError, match="LossWeights.dyn"):
+        LossWeights(dyn=-1.0)
+    with pytest.raises(ValueError, match="GRFTrainConfig.label"):
+        GRFTrainConfig(label="force")
+    with pytest.raises(ValueError, match="GRFModelConfig.sequence_net"):
+        GRFModelConfig(sequence_net="lstm")
+    with pytest.raises(ValueError, match="unknown field"):
+        GRFTrainConfig.from_dict({"epochs": 3, "lerning_rate": 1.0})
+
+
+def test_cli_ablation_train_eval_plots(tmp_path, capsys):
+    from quietwalk_warp.grf.commands import register
+
+    parser = argparse.ArgumentParser(prog="quietwalk")
+    register(parser.add_subparsers(dest="command"))
+    data = tmp_path / "d.h5"
+    run = lambda *argv: parser.parse_args([str(a) for a in argv]).func(parser.parse_args([str(a) for a in argv]))  # noqa
+    assert run("grf-synth", data, "--sessions", 4, "--test-sessions", 2, "--steps", 80) == 0
+    cfg = tmp_path / "cfg.json"
+    cfg.write_text(json.dumps({"model": TINY_MODEL, "label": "grf"}))
+    out = tmp_path / "abl"
+    assert run("train-grf", data, "--out", out, "--epochs", 1, "--steps-per-epoch", 2, "--batch-size", 32,
+               "--config", cfg, "--ablation") == 0  # fmt: skip
+    text = capsys.readouterr().out
+    for name in ("C1 (full)", "C2 (-grf)", "C3 (-dyn)", "C4 (-swing)", "C5 (-smooth)"):
+        assert name in text
+    assert run("eval-grf", out, data, "--plots", tmp_path / "plots", "--json", tmp_path / "m.json") == 0
+    text = capsys.readouterr().out
+    assert "L RMSE" in text and "C5 (-smooth)" in text
+    assert len(list((tmp_path / "plots").glob("*.png"))) == 2 + 5  # 2 test sessions + 5 scatter plots
+    assert set(json.loads((tmp_path / "m.json").read_text())) == set(ABLATIONS)
