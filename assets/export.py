@@ -232,14 +232,18 @@ def export_g1_mjcf(
     out_dir: str | os.PathLike | None = None,
     *,
     mjcf_path: str | os.PathLike | None = None,
+    collision: str = "spheres",
 ) -> Path:
     """A full G1 MJCF wearing the shoes, plus a ``scene_*.xml`` with a floor next to it; returns the G1 file.
 
     From the G1 MJCF (default menagerie g1.xml): both ``*_ankle_roll_link`` inertials are replaced by the merged
     link's, their ``foot``-class spheres by the asset's :data:`NUM_SPHERES` spheres (same class, named
-    ``{side}_foot_{i}_{role}``), their visual mesh by the merged mesh; the pelvis start height and the ``stand``
+    ``{side}_foot_{i}_{role}``), or with ``collision="hull"`` by one class-``foot`` mesh geom of the convex hull
+    (``{side}_foot_hull``); their visual mesh by the merged mesh; the pelvis start height and the ``stand``
     keyframe are raised by ``sole_drop``. Menagerie meshes are referenced by absolute path.
     """
+    if collision not in ("spheres", "hull"):
+        raise ValueError(f"collision must be 'spheres' or 'hull', got {collision!r}")
     from quietwalk_warp.envs.g1_model import g1_mjcf_path
 
     src = g1_mjcf_path(mjcf_path)
@@ -265,6 +269,8 @@ def export_g1_mjcf(
             mesh.set("file", str((mesh_dir / mesh.get("file")).resolve()))
     for a in (left, right):
         ET.SubElement(asset_el, "mesh", name=f"{a.side}_foot_shoe", file=paths[f"{a.side}_stl"].name)
+        if collision == "hull":
+            ET.SubElement(asset_el, "mesh", name=f"{a.side}_foot_hull", file=paths[f"{a.side}_hull_stl"].name)
         body = root.find(f".//body[@name='{a.body_name}']")
         if body is None:
             raise ValueError(f"{src}: no body {a.body_name!r}")
@@ -278,11 +284,16 @@ def export_g1_mjcf(
         at = children.index(feet[0])
         for g in feet:
             body.remove(g)
-        for i, (x, y, z, r) in enumerate(a.collision_spheres):
-            g = ET.Element("geom", {"class": "foot", "name": f"{a.side}_foot_{i}_{SPHERE_ROLES[i]}",
-                                    "pos": _fs([x, y, z]), "size": _f(r)})  # fmt: skip
+        if collision == "hull":
+            new = [ET.Element("geom", {"class": "foot", "name": f"{a.side}_foot_hull", "type": "mesh",
+                                       "mesh": f"{a.side}_foot_hull"})]  # fmt: skip
+        else:
+            new = [ET.Element("geom", {"class": "foot", "name": f"{a.side}_foot_{i}_{SPHERE_ROLES[i]}",
+                                       "pos": _fs([x, y, z]), "size": _f(r)})
+                   for i, (x, y, z, r) in enumerate(a.collision_spheres)]  # fmt: skip
+        for i, g in enumerate(new):
             if a.contact is not None:
-                g.set("solref", _fs(a.contact.mujoco_solref(carried, len(a.collision_spheres))))
+                g.set("solref", _fs(a.contact.mujoco_solref(carried, len(new))))
             body.insert(at + i, g)
         for g in body.findall("geom"):
             if g.get("mesh") == a.body_name:
@@ -296,7 +307,7 @@ def export_g1_mjcf(
             q = [float(v) for v in key.get("qpos").split()]
             q[2] += drop
             key.set("qpos", _fs(q))
-    stem = asset_stem(left.params)
+    stem = asset_stem(left.params) + ("_hull" if collision == "hull" else "")
     out = atomic_write_text(folder / f"g1_{stem}.xml", _xml_text(root))
     scene = ET.Element("mujoco", model=f"g1 {stem} scene")
     ET.SubElement(scene, "include", file=out.name)

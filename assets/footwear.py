@@ -141,6 +141,9 @@ class FootwearParams:
     """Optional sole compliance (off by default)."""
     hull_max_vertices: int = 64
     """Vertex budget of ``collision_hull`` (0: the full convex hull, ~300-1300 vertices)."""
+    hull_top_height: float = 0.02
+    """``collision_hull`` covers the merged solid up to this height above the barefoot contact plane: the sole
+    region. The foot's upper is left out: it overlaps the knee link's convex collision hull by 2 cm."""
 
     def __post_init__(self):
         def bad(name: str, why: str):
@@ -170,6 +173,8 @@ class FootwearParams:
             bad("hull_max_vertices", "must be 0 (full hull) or an integer in [8, 4096]")
         if self.sphere_radius > 0.02:
             bad("sphere_radius", "must be <= 0.02 m")
+        if not 0.005 <= self.hull_top_height <= 0.06:
+            bad("hull_top_height", "must lie in [0.005, 0.06] m")
         if not self.barefoot:
             self._validate_shoe(bad)
 
@@ -374,8 +379,11 @@ def _build(params: FootwearParams, side: str, mjcf_path: str | None) -> Footwear
         shoe_mesh = geo.drop_slivers(geo.to_trimesh(geo.to_manifold(merged) - foot_solid))
     mass_props, part_masses = _mass_properties(params, side, mjcf_path, foot, merged, parts, outline_z=z_contact)
     spheres = _spheres(params, z_contact)
-    hull_src = geo.to_manifold(merged)
-    if merged.bounds[0, 2] < z_contact - 1e-9:  # barefoot: the plate reaches 0.4 mm below the sphere plane
+    # collision hull: the sole region between the contact plane (barefoot: clips the plate's 0.4 mm below the
+    # sphere plane) and hull_top_height above the barefoot plane
+    z_hull_top = geo.BAREFOOT_CONTACT_Z + params.hull_top_height
+    hull_src = geo.to_manifold(merged).trim_by_plane((0.0, 0.0, -1.0), -z_hull_top)
+    if merged.bounds[0, 2] < z_contact - 1e-9:
         hull_src = hull_src.trim_by_plane((0.0, 0.0, 1.0), z_contact)
     hull = geo.reduced_hull(hull_src, z_contact, params.hull_max_vertices)
     spheres.setflags(write=False)

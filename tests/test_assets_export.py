@@ -194,3 +194,18 @@ def test_cli_assets_build(tmp_path, capsys):
     with pytest.raises(SystemExit, match="unknown footwear"):
         args = parser.parse_args(["assets", "build", "--footwear", "clogs", "--out", str(tmp_path)])
         args.func(args)
+
+
+def test_full_g1_with_hull_collision_stands(tmp_path):
+    g1 = export_g1_mjcf("high_heel", tmp_path, collision="hull")
+    model = mujoco.MjModel.from_xml_path(str(g1.parent / f"scene_{g1.name}"))
+    data = mujoco.MjData(model)
+    mujoco.mj_resetDataKeyframe(model, data, 0)
+    for _ in range(500):
+        mujoco.mj_step(model, data)
+    forces = _foot_contacts(model, data)
+    assert set(forces) == {"left_foot_hull", "right_foot_hull"}  # no foot-knee contact: the hull is the sole region
+    assert sum(forces.values()) == pytest.approx(mujoco.mj_getTotalmass(model) * 9.81, rel=0.02)
+    assert data.qpos[2] == pytest.approx(0.79 + 0.075 + 0.0017, abs=3e-3)  # as with the spheres
+    with pytest.raises(ValueError, match="collision"):
+        export_g1_mjcf("high_heel", tmp_path, collision="boxes")
