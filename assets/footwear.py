@@ -140,7 +140,7 @@ class FootwearParams:
     sole_contact: SoleContact | None = None
     """Optional sole compliance (off by default)."""
     hull_max_vertices: int = 64
-    """Vertex budget of ``collision_hull`` (0: the full convex hull, ~300-1300 vertices)."""
+    """Vertex budget of ``collision_hull`` (0: the full convex hull, 250-1050 vertices)."""
     hull_top_height: float = 0.02
     """``collision_hull`` covers the merged solid up to this height above the barefoot contact plane: the sole
     region. The foot's upper is left out: it overlaps the knee link's convex collision hull by 2 cm."""
