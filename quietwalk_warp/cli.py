@@ -52,7 +52,7 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-_COMMAND_MODULES: list[str] = ["quietwalk_warp.rl.commands"]
+_COMMAND_MODULES: list[str] = ["quietwalk_warp.rl.commands", "quietwalk_warp.assets.commands"]
 
 
 def main(argv: list[str] | None = None) -> int:
