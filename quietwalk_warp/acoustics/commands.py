@@ -58,7 +58,8 @@ def run_noise(args: argparse.Namespace) -> int:
         world = 0 if args.world is None else args.world
         wants_audio = bool(args.plot or args.wav)
         report = measure_rollout(args.rollout, config, footwear=args.footwear, surface=args.surface,
-                                 curve_worlds=(world,) if wants_audio else (), keep_pressure=bool(args.wav))  # fmt: skip
+                                 curve_worlds=(world,) if wants_audio else (),
+                                 keep_pressure=bool(args.wav))  # fmt: skip
         if args.world is not None:
             print(report.format_table(args.world))
             print()

@@ -185,7 +185,8 @@ def oscillator_pulse(k, zeta, mass, speed):
     over = z > 1.0 + 1e-9
     zu = np.where(under, z, 0.5)
     zo = np.where(over, z, 2.0)
-    phi = np.where(under, np.arccos(zu) / np.sqrt(1.0 - zu**2), np.where(over, np.arccosh(zo) / np.sqrt(zo**2 - 1.0), 1.0))
+    phi_over = np.where(over, np.arccosh(zo) / np.sqrt(zo**2 - 1.0), 1.0)
+    phi = np.where(under, np.arccos(zu) / np.sqrt(1.0 - zu**2), phi_over)
     e = np.where(under, np.exp(-np.pi * zu / np.sqrt(1.0 - zu**2)), 0.0)
     sqrt_km = np.sqrt(k * mass)
     peak = speed * sqrt_km * np.exp(-z * phi)
@@ -230,7 +231,8 @@ def contact_stack(footwear: Footwear, surface: Surface) -> ContactStack:
     else:
         cap, k_hard, eta_hard = np.inf, k, eta
     return ContactStack(stiffness=float(k), loss_factor=float(eta), plate_impedance=surface.plate.point_impedance,
-                        soft_capacity_n=float(cap), hard_stiffness=float(k_hard), hard_loss_factor=float(eta_hard))  # fmt: skip
+                        soft_capacity_n=float(cap), hard_stiffness=float(k_hard),
+                        hard_loss_factor=float(eta_hard))  # fmt: skip
 
 
 def _zeta(k, eta, mass, z_plate, damping_override):

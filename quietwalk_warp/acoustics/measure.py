@@ -204,7 +204,8 @@ def prepare_pulses(rollout: Mapping[str, Any], config: NoiseConfig, *, footwear=
     fw = _per_world(footwear, n, rollout.get("footwear"), "footwear", get_footwear)
     sf = _per_world(surface, n, rollout.get("surface"), "surface", get_surface)
     td = detect_touchdowns(rollout["contact"], rollout["force"], rollout["foot_pos"], rollout["foot_vel"],
-                           rollout["dt"], onset_s=config.onset_s, force_name=rollout.get("force_key", "force"))  # fmt: skip
+                           rollout["dt"], onset_s=config.onset_s,
+                           force_name=rollout.get("force_key", "force"))  # fmt: skip
     dist = microphone_distances(td.foot, td.foot_xy, mic_height_m=config.mic_height_m, mic_offset_m=config.mic_offset_m)
     pulses = impact_pulses(td, fw, sf, effective_mass_kg=config.effective_mass_kg, amplitude=config.amplitude,
                            mic_distance_m=dist, contact_stiffness_n_per_m=config.contact_stiffness_n_per_m,
@@ -288,4 +289,5 @@ def measure_rollout(
         diag["warning"] = "no touchdowns in the window: every level is -inf (silent)"
     return NoiseReport(mnl_db=levels[0], pnl_db=levels[1], lz_mean_db=levels[2], lz_max_db=levels[3],
                        footwear=[f.name for f in fw], surface=[s.name for s in sf], touchdown_counts=counts,
-                       window_s=(t0, t1), config=config, curves=curves, pressure=pressures, diagnostics=diag)  # fmt: skip
+                       window_s=(t0, t1), config=config, curves=curves, pressure=pressures,
+                       diagnostics=diag)  # fmt: skip

@@ -66,7 +66,8 @@ def radiation_efficiency(f_hz: np.ndarray, plate: Plate) -> np.ndarray:
     f11 = c**2 / (4.0 * fc) * (1.0 / l1**2 + 1.0 / l2**2)
     lam = np.sqrt(np.minimum(f / fc, 1.0 - 1e-9))
     d1 = ((1 - lam**2) * np.log((1 + lam) / (1 - lam)) + 2 * lam) / (4 * np.pi**2 * (1 - lam**2) ** 1.5)
-    d2 = np.where(f < fc / 2, 8 * c**2 * (1 - 2 * lam**2) / (fc**2 * np.pi**4 * l1 * l2 * lam * np.sqrt(1 - lam**2)), 0.0)
+    d2 = 8 * c**2 * (1 - 2 * lam**2) / (fc**2 * np.pi**4 * l1 * l2 * lam * np.sqrt(1 - lam**2))
+    d2 = np.where(f < fc / 2, d2, 0.0)
     below = 2.0 * (l1 + l2) / (l1 * l2) * c / fc * d1 + d2
     if f11 <= fc / 2:
         below = np.where((f < f11) & (below > s2), s2, below)

@@ -2,7 +2,7 @@
 
 Everything between force and level is linear and time invariant except the squaring, and a microphone sees pulse i as
 c_i^(1/2) g_tau_i(t - t_i), with c_i = (G(r_i) J_i)^2 and g_tau the weighted response of the floor to a unit-impulse
-half-sine of duration tau. So for each floor and weighting curve we tabulate, on a log grid of tau (ratio 1.05,
+half-sine of duration tau. So for each floor and weighting curve we tabulate, on a log grid of tau (ratio 1.01,
 0.1 ms - 100 ms; entries computed lazily, only where pulses fall), using the same discrete filters as the audio path:
 
     S(tau)    = sum_n g[n]^2                               (energy)
@@ -13,11 +13,14 @@ and interpolate log S, log Ymax, log Q and npk linearly in log tau. With onset s
 
     background before pulse k   B_k = sum_{j<k} c_j Q_j (1 - alpha)^(s_k - s_j)   (recursion over pulses)
     PNL = max_k [c_k Ymax_k + B_k (1 - alpha)^npk_k]
-    MNL = (1/N_w) sum_k c_k [S_k - (1 - alpha)^(N_w - s_k) Q_k / alpha]
+    MNL = (1/N_w) sum_k c_k [S_k(d_k) - (1 - alpha)^d_k Q_k(d_k) / alpha],   d_k = N_w - s_k
+
+where S(d), Q(d) are the partial sums over the first d samples (stored every 0.5 ms and interpolated), so a pulse
+whose ringing runs past the window end counts only up to the end, as in the audio path.
 
 This equals the audio-rate result exactly when pulse responses do not overlap; overlapping tails (bottoming pairs,
 ringing floors) drop their cross terms and the background is taken at the peak of the pulse alone. Tests bound the
-difference to the audio path (< 0.1 dB on synthetic walks). Pulses with tau outside the grid are clamped and counted.
+difference to the audio path (< 0.05 dB on synthetic walks). Pulses with tau outside the grid are clamped and counted.
 """
 
 from __future__ import annotations
@@ -53,8 +56,9 @@ class PulseLevelTable:
     resonant: bool = True
     modes_per_octave: int = 48
     tail_s: float = 1.0
-    ratio: float = 1.05
+    ratio: float = 1.01
     _entries: dict = field(default_factory=dict, repr=False)
+    _partial: dict = field(default_factory=dict, repr=False)
 
     def __post_init__(self) -> None:
         if not (1.0 < self.ratio <= 1.5):
@@ -70,6 +74,8 @@ class PulseLevelTable:
         n_max = self._g.shape[0] + int(math.ceil(hi * self.fs)) + 1
         self._nfft = sp_fft.next_fast_len(n_max, real=True)
         self._G = np.fft.rfft(self._g, self._nfft)
+        self.partial_step = max(1, int(round(5e-4 * self.fs)))
+        """Samples between stored partial sums."""
 
     def tau(self, j: np.ndarray) -> np.ndarray:
         """Grid durations [s] at indices j."""
@@ -84,18 +90,44 @@ class PulseLevelTable:
             x2 = g * g
             y = signal.lfilter([self.alpha], [1.0, -(1.0 - self.alpha)], x2, axis=-1)
             n = np.arange(x2.shape[-1])
-            q = self.alpha * np.sum(x2 * np.exp(n * decay - decay * n[-1]), axis=-1) * math.exp(decay * n[-1])
+            cum_s = np.concatenate([np.zeros((len(batch), 1)), np.cumsum(x2, axis=-1)], axis=-1)
+            cum_q = np.concatenate([np.zeros((len(batch), 1)), self.alpha * np.cumsum(x2 * np.exp(n * decay), axis=-1)],
+                                   axis=-1)  # fmt: skip
             for b, j in enumerate(batch):
-                self._entries[j] = (float(x2[b].sum()), float(y[b].max()), float(np.argmax(y[b])), float(q[b]))
+                self._entries[j] = (float(cum_s[b, -1]), float(y[b].max()), float(np.argmax(y[b])), float(cum_q[b, -1]))
+                self._partial[j] = (cum_s[b, :: self.partial_step].copy(), cum_q[b, :: self.partial_step].copy())
 
-    def lookup(self, tau_s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """(S, Ymax, npk, Q, clamped) for durations ``tau_s`` [s] (any shape), per unit G J."""
+    def _index(self, tau_s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         tau = np.asarray(tau_s, dtype=np.float64)
         lo, hi = TAU_GRID_RANGE_S
         clamped = (tau < lo) | (tau > hi * (1 + 1e-12))
         u = np.log(np.clip(tau, lo, hi) / lo) / math.log(self.ratio)
         j0 = np.clip(np.floor(u).astype(np.int64), 0, self.n_grid - 2)
-        w = np.clip(u - j0, 0.0, 1.0)
+        return j0, np.clip(u - j0, 0.0, 1.0), clamped
+
+    def partial(self, tau_s: np.ndarray, samples: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(S(d), Q(d)): the sums over the first ``samples`` samples of the responses to pulses ``tau_s`` (1-D)."""
+        j0, w, _ = self._index(tau_s)
+        self.lookup(tau_s)
+        d = np.asarray(samples, dtype=np.float64)
+        out_s, out_q = np.zeros(j0.shape), np.zeros(j0.shape)
+        for j in np.unique(j0):
+            at = j0 == j
+            for jj, weight in ((j, 1.0 - w[at]), (j + 1, w[at])):
+                cs, cq = self._partial[int(jj)]
+                x = np.arange(cs.shape[0]) * self.partial_step
+                out_s[at] += weight * np.interp(d[at], x, cs)
+                out_q[at] += weight * np.interp(d[at], x, cq)
+        return out_s, out_q
+
+    @property
+    def response_samples(self) -> int:
+        """Length [samples] beyond which a pulse's response is complete (partial sums equal the totals)."""
+        return self._g.shape[0] + int(math.ceil(TAU_GRID_RANGE_S[1] * self.fs))
+
+    def lookup(self, tau_s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(S, Ymax, npk, Q, clamped) for durations ``tau_s`` [s] (any shape), per unit G J."""
+        j0, w, clamped = self._index(tau_s)
         need = sorted(set(np.unique(j0).tolist()) | set((np.unique(j0) + 1).tolist()) - set(self._entries))
         if need:
             self._compute(need)
@@ -112,7 +144,7 @@ class PulseLevelTable:
 
 @lru_cache(maxsize=32)
 def pulse_table(plate: Plate, curve: str, fs: float, design: str = "matched_z", resonant: bool = True,
-                modes_per_octave: int = 48, tail_s: float = 1.0, ratio: float = 1.05) -> PulseLevelTable:  # fmt: skip
+                modes_per_octave: int = 48, tail_s: float = 1.0, ratio: float = 1.01) -> PulseLevelTable:  # fmt: skip
     """The shared (cached) table for these settings."""
     return PulseLevelTable(plate, curve.upper(), float(fs), design, resonant, int(modes_per_octave), float(tail_s),
                            float(ratio))  # fmt: skip
@@ -158,8 +190,15 @@ def score_pulses(
         world = pulses.world[sel]
         s = onset[sel]
         c = (forced_gain(pulses.mic_distance_m[sel], plate) * pulses.impulse_ns[sel][:, None]) ** 2  # (P, 2)
-        # Energy mean: closed form per pulse.
-        leak = np.exp((n_samples - s) * log_keep)[:, None] * (q / alpha)[:, None]
+        # Energy mean: closed form per pulse; responses cut by the window end use the partial sums.
+        to_end = n_samples - s
+        cut = np.flatnonzero(to_end < table.response_samples)
+        if cut.size:
+            s_e, q_e = s_e.copy(), q.copy()
+            s_e[cut], q_e[cut] = table.partial(pulses.tau_s[sel][cut], to_end[cut])
+        else:
+            q_e = q
+        leak = np.exp(to_end * log_keep)[:, None] * (q_e / alpha)[:, None]
         np.add.at(mean_sq, world, c * (s_e[:, None] - leak))
         # Peak: recursion over each world's pulses in time order (pulses are sorted by world, then time).
         first = np.r_[True, world[1:] != world[:-1]]

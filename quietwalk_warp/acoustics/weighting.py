@@ -4,11 +4,13 @@ A-weighting is the analog transfer function of IEC 61672-1 (Annex E)
 
     H_A(s) = k s^4 / ((s + w1)^2 (s + w2) (s + w3) (s + w4)^2),   k = w4^2 10^(2/20)  (A(1 kHz) = 0 dB)
 
-with f1 = 20.598997, f2 = 107.65265, f3 = 737.86223, f4 = 12194.217 Hz, mapped to a digital filter by one of two designs:
+with f1 = 20.598997, f2 = 107.65265, f3 = 737.86223, f4 = 12194.217 Hz, mapped to a digital filter by one of two
+designs:
 
 * ``"matched_z"`` (default): poles and zeros mapped by z = exp(s/fs), plus two zeros at z = -b fitted so the digital
-  magnitude follows the analog one; normalised to 0 dB at 1 kHz. Error against the analog curve (measured):
-  <= 0.02 dB from 10 Hz to 20 kHz at 96 kHz, <= 0.02 dB to 10 kHz and 0.5 dB at 16 kHz at 48 kHz.
+  magnitude follows the analog one (minimax over 10 Hz - min(20 kHz, fs/4)); normalised to 0 dB at 1 kHz. Error
+  against the analog curve (measured): <= 0.02 dB from 10 Hz to 20 kHz at 96 kHz; at 48 kHz <= 0.04 dB to 10 kHz,
+  0.06 dB at 12.5 kHz, 0.4 dB at 16 kHz, 1.4 dB at 20 kHz.
 * ``"bilinear"``: ``scipy.signal.bilinear_zpk`` (no pre-warp). Loses 1.2 dB at 10 kHz at 48 kHz and 0.26 dB at 96 kHz.
 
 Z-weighting here is the paper's analysis band, 20 Hz - 20 kHz (2nd-order Butterworth edges), not a flat pass-through:
@@ -102,7 +104,7 @@ def _normalise_1k(z: np.ndarray, p: np.ndarray, fs: float) -> np.ndarray:
 def _matched_z_sos(fs: float) -> np.ndarray:
     z, p, _ = _analog_zpk()
     pd = np.exp(p / fs)
-    f_hi = min(20000.0, 0.42 * fs)
+    f_hi = min(20000.0, 0.25 * fs)  # a fit closer to Nyquist spoils 10 kHz at 48 kHz
     f_fit = np.geomspace(10.0, f_hi, 300)
     target = a_weighting_analog_db(f_fit)
 
