@@ -59,6 +59,12 @@ def _train(args) -> int:
 
         predictor = GRFPredictor.from_checkpoint(args.grf_predictor, cfg.env.device)
         grf_provider = lambda env: predictor.predict(env.proprio_history)  # noqa: E731
+    if args.dry_run:
+        from .distributed import rank_info
+
+        print(json.dumps({"rank": rank_info(), "device": cfg.env.device, "seed": cfg.seed, "num_envs": cfg.env.num_envs,
+                          "rsl_rl": cfg.ppo.to_rsl_rl()}, default=str))  # fmt: skip
+        return 0
     trainer = Trainer(cfg, run_dir, grf_provider=grf_provider)
     if args.resume:
         src = Path(args.resume) if args.resume != "auto" else ckpt
@@ -104,7 +110,8 @@ def register(sub) -> None:
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override a config field, e.g. --set env.rewards.impact_alpha=1e-5 --set ppo.learning_rate=5e-4")
     p.add_argument("--grf-predictor", default=None, help="frozen GRF PINN checkpoint feeding the impact reward")
-    p.add_argument("--distributed", action="store_true", help="multi-GPU through torchrun (NCCL)")
+    p.add_argument("--distributed", action="store_true", help="multi-GPU through torchrun (NCCL; gloo on cpu)")
+    p.add_argument("--dry-run", action="store_true", help="print the resolved per-rank config and exit")
     p.set_defaults(func=_train)
 
     p = sub.add_parser("play", help="roll out a checkpoint or exported policy and print locomotion/GRF metrics")

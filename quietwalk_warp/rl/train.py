@@ -66,9 +66,8 @@ class Trainer:
     """Env + OnPolicyRunner + curriculum + checkpoints."""
 
     def __init__(self, cfg: TrainConfig, run_dir: str | Path, *, grf_provider=None, quiet: bool = False):
-        from rsl_rl.runners import OnPolicyRunner
-
         from ..envs.g1 import G1Env
+        from .distributed import QuietWalkRunner, rank_info
 
         self.cfg = cfg.validate()
         self.run_dir = Path(run_dir)
@@ -79,7 +78,9 @@ class Trainer:
         self.env = G1Env(cfg.env, grf_provider=grf_provider)
         self.rsl_cfg = cfg.ppo.to_rsl_rl()
         with contextlib.redirect_stdout(io.StringIO()):
-            self.runner = OnPolicyRunner(self.env, self.rsl_cfg, log_dir=str(self.run_dir / "tb"), device=cfg.env.device)
+            self.rank = rank_info()["rank"]
+            log_dir = str(self.run_dir / "tb") if self.rank == 0 else None
+            self.runner = QuietWalkRunner(self.env, self.rsl_cfg, log_dir=log_dir, device=cfg.env.device)
         self.curriculum = Curriculum(cfg.curriculum)
         self.curriculum.update(0, self.env, 0.0)
         self.iteration = 0
@@ -143,6 +144,8 @@ class Trainer:
         self._started = True
         runner.logger.init_logging_writer()
         alg.train_mode()
+        if runner.is_distributed:
+            alg.broadcast_parameters()
         obs = env.get_observations().to(runner.device)
         steps_per_it = cfg.ppo.num_steps_per_env * env.num_envs
         wall0 = last_ckpt = time.perf_counter()
@@ -179,12 +182,18 @@ class Trainer:
             if (now - last_ckpt > cfg.checkpoint_every_s or self.iteration % cfg.checkpoint_every_iterations == 0
                     or self.iteration >= end or budget_over):  # fmt: skip
                 self.history.append(row)
-                self.save()
+                if self.rank == 0:
+                    self.save()
                 last_ckpt = now
             if budget_over:
                 if not self.quiet:
                     print(f"  time budget of {time_budget_s:.0f} s reached at iteration {self.iteration}; checkpointed")
                 break
+        if runner.is_distributed:
+            from .distributed import parameters_in_sync
+
+            if not parameters_in_sync(alg.get_policy()):
+                raise RuntimeError("distributed: ranks hold different policy parameters after training")
         return self.history[-1] if self.history else {}
 
     def _progress(self, collect, learn, steps_per_it, track, end, wall0, piece_start) -> dict:
@@ -201,7 +210,7 @@ class Trainer:
             "fall_rate": round(float(log["Episode_Termination/fall"]), 5), "stage": self.curriculum.stage_name,
             "landing_force_N": round(float(log["Metrics/landing_force"]), 1), "train_time_s": round(self.train_time_s, 1),
         }  # fmt: skip
-        if not self.quiet and (self.iteration % 10 == 0 or self.iteration == end or done_its <= 2):
+        if not self.quiet and self.rank == 0 and (self.iteration % 10 == 0 or self.iteration == end or done_its <= 2):
             print(f"it {self.iteration:5d}/{end} | {sps / 1e3:7.1f} k steps/s | reward {rew:8.3f} | ep len {ep_len:6.1f}"
                   f" | track {track:.3f} | falls/step {row['fall_rate']:.4f} | stage {row['stage']} | ETA {eta / 60:5.1f} min",
                   flush=True)  # fmt: skip
