@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 import torch
 
+from quietwalk_warp.envs.g1_model import DEFAULT_POSE
 from quietwalk_warp.grf.evaluate import evaluate_checkpoint, grf_metrics
 from quietwalk_warp.grf.losses import ABLATIONS, LossConfig, LossWeights, ablation_weights, grf_pinn_loss
 from quietwalk_warp.grf.model import GRFModelConfig, GRFOutput
@@ -187,3 +188,35 @@ def test_cli_ablation_train_eval_plots(tmp_path, capsys):
     assert "L RMSE" in text and "C5 (-smooth)" in text
     assert len(list((tmp_path / "plots").glob("*.png"))) == 2 + 5  # 2 test sessions + 5 scatter plots
     assert set(json.loads((tmp_path / "m.json").read_text())) == set(ABLATIONS)
+
+
+def test_predictor_as_env_grf_provider(trained):
+    out, _ = trained
+    predictor = GRFPredictor.from_checkpoint(out, "cpu")
+
+    class FakeEnv:  # G1Env's contract: proprio_history (N, H, 93), updated in place every step
+        proprio_history = torch.zeros(3, 6, 93)
+
+    env = FakeEnv()
+    env.proprio_history[..., 29 + 29 + 29 + 3 + 2] = -1.0  # upright projected gravity
+    env.proprio_history[..., :29] = torch.as_tensor(DEFAULT_POSE)
+    forces = predictor.grf_provider()(env)
+    assert forces.shape == (3, 2) and torch.isfinite(forces).all() and (forces >= 0).all()
+
+
+CUDA = pytest.mark.skipif(not torch.cuda.is_available(), reason="needs a CUDA device")
+
+
+@CUDA
+@pytest.mark.gpu
+def test_predictor_cuda_graph_matches_eager(trained):
+    out, _ = trained
+    eager = GRFPredictor.from_checkpoint(out, "cuda:0", use_cuda_graph=False)
+    graph = GRFPredictor.from_checkpoint(out, "cuda:0")
+    buffer = torch.randn(64, 6, 93, device="cuda:0") * 0.1
+    buffer[..., 90:93] = torch.tensor([0.0, 0.0, -1.0], device="cuda:0")
+    torch.testing.assert_close(graph.predict(buffer), eager.predict(buffer), rtol=1e-4, atol=1e-3)
+    buffer[..., :29] += 0.05  # in-place update, as the env does: the graph reads the same memory
+    torch.testing.assert_close(graph.predict(buffer), eager.predict(buffer), rtol=1e-4, atol=1e-3)
+    with pytest.raises(ValueError, match="same buffer"):
+        graph.predict(buffer.clone())

@@ -8,9 +8,13 @@ G = dV/dq and C qd need are taken w.r.t. a detached copy of q with the parameter
 locally under ``torch.enable_grad``.
 
 On CUDA the whole forward (Sequence-Net, KANs, jvp, autograd of V, the Warp contact-Jacobian and DLS kernels, which
-launch on torch's current stream) is captured once into a CUDA graph and replayed: ``predict`` copies the history
-into a static input buffer, replays, and returns the static output buffer (valid until the next call; clone it to
-keep it). On the CPU it runs eagerly.
+launch on torch's current stream) is captured once into a CUDA graph and replayed. If the first call's history is a
+contiguous float32 tensor (the env's ``proprio_history`` buffer, updated in place every step), the graph reads that
+buffer directly (zero-copy) and later calls with the same buffer only replay; any other tensor of the same shape is
+first copied into the captured buffer. The returned (N, 2) tensor is the graph's static output (valid until the next
+call; clone it to keep it). On the CPU it runs eagerly.
+
+Plugging into the env: ``G1Env(cfg, grf_provider=predictor.grf_provider())``.
 """
 
 from __future__ import annotations
@@ -30,17 +34,21 @@ class GRFPredictor:
     Args:
         model: a trained model (its parameters are frozen in place; put it on the device first).
         use_cuda_graph: capture the forward into a CUDA graph on CUDA devices.
+        zero_copy: let the graph read the first call's history buffer itself (if contiguous float32); later calls
+            must then pass that same buffer. False: the graph owns a private input buffer and every call copies.
         warmup: eager iterations before capture (cuBLAS/allocator warm-up on a side stream).
     """
 
-    def __init__(self, model: GRFPINN, *, use_cuda_graph: bool = True, warmup: int = 3):
+    def __init__(self, model: GRFPINN, *, use_cuda_graph: bool = True, zero_copy: bool = True, warmup: int = 3):
         self.model = model.eval()
         for p in self.model.parameters():
             p.requires_grad_(False)
         self.device = next(model.parameters()).device
         self.history = model.config.history
         self.use_cuda_graph = bool(use_cuda_graph) and self.device.type == "cuda"
+        self.zero_copy = bool(zero_copy)
         self.warmup = warmup
+        self._aliased = False
         self._shape: tuple[int, ...] | None = None
         self._static_in: torch.Tensor | None = None
         self._static_out: torch.Tensor | None = None
@@ -72,7 +80,11 @@ class GRFPredictor:
             )
 
     def _capture(self, history: torch.Tensor) -> None:
-        self._static_in = history.detach().to(torch.float32).clone()
+        if self.zero_copy and history.dtype == torch.float32 and history.is_contiguous():
+            self._static_in = history.detach()  # zero-copy: the graph reads the caller's buffer
+            self._aliased = True
+        else:
+            self._static_in = history.detach().to(torch.float32).contiguous().clone()
         stream = torch.cuda.Stream(self.device)
         stream.wait_stream(torch.cuda.current_stream(self.device))
         with torch.cuda.stream(stream):
@@ -92,8 +104,18 @@ class GRFPredictor:
                 self._capture(history)
         if self._graph is None:
             return self._forward(history.to(torch.float32))
-        self._static_in.copy_(history)
+        if history.data_ptr() != self._static_in.data_ptr():
+            if self._aliased:
+                raise ValueError(
+                    "GRFPredictor.predict: the CUDA graph reads the buffer of the first call (zero_copy=True); pass "
+                    "that same buffer, updated in place, or build the predictor with zero_copy=False"
+                )
+            self._static_in.copy_(history)
         self._graph.replay()
         return self._static_out
 
     __call__ = predict
+
+    def grf_provider(self):
+        """A ``grf_provider`` for ``envs.g1.G1Env``: ``env -> predict(env.proprio_history)`` (N, 2) [N]."""
+        return lambda env: self.predict(env.proprio_history)
