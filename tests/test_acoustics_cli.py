@@ -49,8 +49,19 @@ def test_noise_overrides_and_errors(rollout, capsys):
                           (["--sample-rate", "8000"], "sample_rate_hz"),
                           (["--window", "1.5", "9"], "window_s ends at")):  # fmt: skip
         args = parser.parse_args(["noise", str(rollout), *argv])
-        with pytest.raises(SystemExit, match=message):
+        with pytest.raises(ValueError, match=message):  # quietwalk.cli.main prints these and exits 2
             args.func(args)
     args = parser.parse_args(["noise", str(rollout.parent / "nope.npz")])
-    with pytest.raises(SystemExit, match="not found"):
+    with pytest.raises(FileNotFoundError, match="not found"):
         args.func(args)
+
+
+def test_through_quietwalk_main(rollout, monkeypatch, capsys):
+    cli = pytest.importorskip("quietwalk_warp.cli", reason="quietwalk_warp.cli is not there yet")
+    modules = list(getattr(cli, "_COMMAND_MODULES", []))
+    if "quietwalk_warp.acoustics.commands" not in modules:
+        monkeypatch.setattr(cli, "_COMMAND_MODULES", modules + ["quietwalk_warp.acoustics.commands"], raising=False)
+    assert cli.main(["noise", str(rollout)]) == 0
+    assert "MNL [dBA]" in capsys.readouterr().out
+    assert cli.main(["noise", str(rollout), "--footwear", "clogs"]) == 2
+    assert "unknown footwear 'clogs'" in capsys.readouterr().err

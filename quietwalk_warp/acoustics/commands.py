@@ -43,28 +43,25 @@ def register(subparsers) -> argparse.ArgumentParser:
 
 
 def run_noise(args: argparse.Namespace) -> int:
-    """Run the subcommand; errors in the inputs exit with a one-line message."""
+    """Run the subcommand. Bad inputs raise ValueError / FileNotFoundError (``quietwalk.cli.main`` prints them)."""
     from ..io import atomic_write_json
     from .measure import NoiseConfig, measure_rollout
 
-    try:
-        kwargs = dict(sample_rate_hz=args.sample_rate, amplitude=args.amplitude, method=args.method,
-                      resonant=not args.forced_only, force_key=args.force_key,
-                      contact_stiffness_n_per_m=args.stiffness, contact_damping_n_s_per_m=args.damping,
-                      window_s=tuple(args.window) if args.window else None)  # fmt: skip
-        if args.effective_mass is not None:
-            kwargs["effective_mass_kg"] = args.effective_mass
-        config = NoiseConfig(**kwargs)
-        world = 0 if args.world is None else args.world
-        wants_audio = bool(args.plot or args.wav)
-        report = measure_rollout(args.rollout, config, footwear=args.footwear, surface=args.surface,
-                                 curve_worlds=(world,) if wants_audio else (),
-                                 keep_pressure=bool(args.wav))  # fmt: skip
-        if args.world is not None:
-            print(report.format_table(args.world))
-            print()
-    except (ValueError, FileNotFoundError) as e:
-        raise SystemExit(f"quietwalk noise: error: {e}") from None
+    kwargs = dict(sample_rate_hz=args.sample_rate, amplitude=args.amplitude, method=args.method,
+                  resonant=not args.forced_only, force_key=args.force_key,
+                  contact_stiffness_n_per_m=args.stiffness, contact_damping_n_s_per_m=args.damping,
+                  window_s=tuple(args.window) if args.window else None)  # fmt: skip
+    if args.effective_mass is not None:
+        kwargs["effective_mass_kg"] = args.effective_mass
+    config = NoiseConfig(**kwargs)
+    world = 0 if args.world is None else args.world
+    wants_audio = bool(args.plot or args.wav)
+    report = measure_rollout(args.rollout, config, footwear=args.footwear, surface=args.surface,
+                             curve_worlds=(world,) if wants_audio else (),
+                             keep_pressure=bool(args.wav))  # fmt: skip
+    if args.world is not None:
+        print(report.format_table(args.world))
+        print()
     print(report.format_table())
     d = report.diagnostics
     print(f"{d['touchdowns']} touchdowns, {d['pulses']} pulses ({d['bottoming_pulses']} bottoming), "
