@@ -10,7 +10,6 @@ Run by hand: ``python -m quietwalk_warp.kernels.bench_kernels --device cpu``.
 """
 
 import argparse
-import json
 import time
 from collections.abc import Callable, Sequence
 from types import SimpleNamespace
@@ -101,7 +100,13 @@ def _cases(batch: int, device: str, chains) -> dict[str, tuple[Callable, Callabl
     }
 
 
-def bench_kernels(device: str, sizes: Sequence[int] = (4096, 65536), repeats: int = 10, chains=None) -> dict:
+def bench_kernels(
+    device: str,
+    sizes: Sequence[int] = (4096, 65536),
+    repeats: int = 10,
+    chains=None,
+    torch_threads: int | None = None,
+) -> dict:
     """Time every kernel against plain torch at each batch size.
 
     Args:
@@ -109,6 +114,8 @@ def bench_kernels(device: str, sizes: Sequence[int] = (4096, 65536), repeats: in
         sizes: batch sizes (worlds) to time.
         repeats: back-to-back calls per timed block (5 blocks, after 3 warm-up calls).
         chains: FootChains-like leg chains for the contact Jacobian (default: :func:`synthetic_leg_chains`).
+        torch_threads: torch CPU threads during the run (restored after); None keeps the current setting. Warp CPU
+            kernels use one thread, so ``torch_threads=1`` compares per core.
 
     Returns:
         ``{"device", "torch_threads", "repeats", "results": [{"kernel", "batch", "warp_us", "torch_us",
@@ -119,7 +126,21 @@ def bench_kernels(device: str, sizes: Sequence[int] = (4096, 65536), repeats: in
         raise ValueError(f"repeats: expected an int >= 1, got {repeats!r}")
     if not sizes or any(not isinstance(n, int) or n < 1 for n in sizes):
         raise ValueError(f"sizes: expected positive ints, got {sizes!r}")
+    if torch_threads is not None and (not isinstance(torch_threads, int) or torch_threads < 1):
+        raise ValueError(f"torch_threads: expected None or an int >= 1, got {torch_threads!r}")
     chains = synthetic_leg_chains() if chains is None else chains
+    previous_threads = torch.get_num_threads()
+    if torch_threads is not None:
+        torch.set_num_threads(torch_threads)
+    try:
+        results = _run(device, sizes, repeats, chains)
+        threads = torch.get_num_threads()
+    finally:
+        torch.set_num_threads(previous_threads)
+    return {"device": device, "torch_threads": threads, "repeats": repeats, "results": results}
+
+
+def _run(device: str, sizes: Sequence[int], repeats: int, chains) -> list[dict]:
     results = []
     for batch in sizes:
         for name, (warp_fn, torch_fn) in _cases(batch, device, chains).items():
@@ -130,7 +151,7 @@ def bench_kernels(device: str, sizes: Sequence[int] = (4096, 65536), repeats: in
                 {"kernel": name, "batch": batch, "warp_us": round(warp_us, 1), "torch_us": round(torch_us, 1),
                  "torch_over_warp": round(torch_us / warp_us, 2)}
             )  # fmt: skip
-    return {"device": device, "torch_threads": torch.get_num_threads(), "repeats": repeats, "results": results}
+    return results
 
 
 def format_bench(report: dict) -> str:
@@ -151,11 +172,11 @@ def main(argv: Sequence[str] | None = None) -> None:
     parser.add_argument("--device", default="cpu", help="cpu or cuda:N")
     parser.add_argument("--sizes", type=int, nargs="+", default=[4096, 65536], help="batch sizes")
     parser.add_argument("--repeats", type=int, default=10, help="calls per timed block (5 blocks)")
-    parser.add_argument("--json", action="store_true", help="print JSON instead of a table")
+    parser.add_argument("--torch-threads", type=int, default=None, help="torch CPU threads (default: unchanged)")
     args = parser.parse_args(argv)
     wp.config.quiet = True
-    report = bench_kernels(args.device, sizes=args.sizes, repeats=args.repeats)
-    print(json.dumps(report, indent=2) if args.json else format_bench(report))
+    report = bench_kernels(args.device, sizes=args.sizes, repeats=args.repeats, torch_threads=args.torch_threads)
+    print(format_bench(report))
 
 
 if __name__ == "__main__":

@@ -7,8 +7,8 @@ KERNELS = {"dls_forward", "dls_forward_backward", "contact_jacobian", "impact_re
 
 
 def test_report_structure():
-    report = bench_kernels("cpu", sizes=(8, 32), repeats=1)
-    assert report["device"] == "cpu"
+    report = bench_kernels("cpu", sizes=(8, 32), repeats=1, torch_threads=1)
+    assert report["device"] == "cpu" and report["torch_threads"] == 1
     assert {(r["kernel"], r["batch"]) for r in report["results"]} == {(k, n) for k in KERNELS for n in (8, 32)}
     for r in report["results"]:
         assert r["warp_us"] > 0 and r["torch_us"] > 0 and r["torch_over_warp"] > 0
@@ -20,3 +20,5 @@ def test_bad_arguments():
         bench_kernels("cpu", sizes=(8,), repeats=0)
     with pytest.raises(ValueError, match="sizes"):
         bench_kernels("cpu", sizes=(0,))
+    with pytest.raises(ValueError, match="torch_threads"):
+        bench_kernels("cpu", sizes=(8,), torch_threads=0)
