@@ -52,7 +52,8 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-_COMMAND_MODULES: list[str] = ["quietwalk_warp.rl.commands", "quietwalk_warp.assets.commands"]
+_COMMAND_MODULES: list[str] = ["quietwalk_warp.rl.commands", "quietwalk_warp.assets.commands",
+                                "quietwalk_warp.acoustics.commands"]
 
 
 def main(argv: list[str] | None = None) -> int:

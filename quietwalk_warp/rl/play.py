@@ -32,9 +32,11 @@ def load_policy_any(path: str | Path):
     if is_ckpt:
         actor, cfg, _ = build_actor_from_checkpoint(path)
 
+        from tensordict import TensorDict
+
         def policy(obs):
             with torch.no_grad():
-                return actor(obs.to("cpu")).to(obs.device)
+                return actor(TensorDict({"policy": obs.to("cpu")}, batch_size=[obs.shape[0]])).to(obs.device)
 
         return policy, cfg.env
     policy, meta = load_exported_policy(path)

@@ -1,0 +1,131 @@
+"""PPO training pieces on CPU: runs without NaN, exact resume, checkpoint errors, export round trip, torchrun."""
+
+import json
+import os
+import subprocess
+import sys
+
+import pytest
+import torch
+
+from quietwalk_warp.rl.config import TrainConfig, preset_g1_quiet, preset_tiny
+from quietwalk_warp.rl.train import Trainer, read_checkpoint
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory):
+    run = tmp_path_factory.mktemp("run")
+    t = Trainer(preset_tiny(num_envs=4), run, quiet=True)
+    row = t.train(2)
+    t.save(run / "after2.pt")
+    return t, run, row
+
+
+def _params(trainer):
+    return [p.detach().clone() for p in trainer.runner.alg.get_policy().parameters()]
+
+
+def test_iterations_run_without_nan(trained):
+    t, run, row = trained
+    assert row["iteration"] == 2 and row["steps"] == 2 * 8 * 4
+    assert all(torch.isfinite(p).all() for p in _params(t))
+    ck = read_checkpoint(run / "checkpoint.pt")
+    assert ck["iteration"] == 2 and ck["git"] and ck["train_config"]["task"] == "tiny"
+    assert (run / "config.json").is_file()
+
+
+def test_resume_is_exact(trained, tmp_path):
+    t, run, _ = trained
+    t.train(1)  # iteration 3 from the in-memory state
+    expected = _params(t)
+    t2 = Trainer(preset_tiny(num_envs=4), tmp_path, quiet=True)
+    t2.load(run / "after2.pt")
+    assert t2.iteration == 2
+    t2.train(1)
+    for a, b in zip(expected, _params(t2)):
+        assert torch.equal(a, b)
+
+
+def test_bad_checkpoints_give_clear_errors(trained, tmp_path):
+    t, run, _ = trained
+    bad = tmp_path / "bad.pt"
+    bad.write_bytes(b"not a checkpoint at all")
+    with pytest.raises(ValueError, match="unreadable"):
+        t.load(bad)
+    torch.save({"hello": 1}, tmp_path / "foreign.pt")
+    with pytest.raises(ValueError, match="not a QuietWalk"):
+        t.load(tmp_path / "foreign.pt")
+    with pytest.raises(FileNotFoundError):
+        t.load(tmp_path / "missing.pt")
+    cfg = preset_tiny(num_envs=4)
+    cfg.ppo.actor_hidden_dims = (16,)
+    other = Trainer(cfg, tmp_path / "other", quiet=True)
+    with pytest.raises(ValueError, match="does not match"):
+        other.load(run / "after2.pt")
+
+
+def test_export_round_trip(trained, tmp_path):
+    from quietwalk_warp.rl.export import export_checkpoint, load_exported_policy
+
+    t, run, _ = trained
+    paths = export_checkpoint(run / "after2.pt", tmp_path / "exp")
+    policy, meta = load_exported_policy(paths["torchscript"])
+    assert meta["obs"]["size"] == 6 * 96 and meta["action"]["size"] == 29
+    obs = torch.randn(5, meta["obs"]["size"])
+    actor, _, _ = __import__("quietwalk_warp.rl.export", fromlist=["x"]).build_actor_from_checkpoint(run / "after2.pt")
+    from tensordict import TensorDict
+
+    with torch.no_grad():
+        torch.testing.assert_close(policy(obs), actor(TensorDict({"policy": obs}, batch_size=[5])))
+    assert paths["onnx"].stat().st_size > 1000
+    with pytest.raises(ValueError, match="size"):
+        policy(torch.randn(2, 10))
+
+
+def test_config_validation_and_presets():
+    cfg = preset_tiny()
+    cfg.ppo.num_mini_batches = 3
+    with pytest.raises(ValueError, match="num_mini_batches"):
+        cfg.validate()
+    q = preset_g1_quiet(num_envs=8, device="cpu")
+    assert any(s.impact_alpha for s in q.curriculum)
+    back = TrainConfig.from_dict(q.to_dict())
+    assert back.to_dict() == q.to_dict()
+
+
+def test_curriculum_stage_changes_env(tmp_path):
+    cfg = preset_tiny(num_envs=2)
+    cfg.curriculum[1].start_iteration = 1
+    cfg.curriculum[1].min_tracking = None
+    t = Trainer(cfg, tmp_path, quiet=True)
+    assert t.curriculum.stage_name == "walk"
+    t.train(1)
+    assert t.curriculum.stage_name == "fast" and t.env.cfg.commands.lin_vel_x == (-0.8, 1.5)
+    t.save()
+    t2 = Trainer(preset_tiny(num_envs=2), tmp_path / "b", quiet=True)
+    t2.curriculum.stages[1].start_iteration = 1
+    t2.load(tmp_path / "checkpoint.pt")
+    assert t2.curriculum.stage_name == "fast" and t2.env.cfg.commands.lin_vel_x == (-0.8, 1.5)
+
+
+def _torchrun(args, tmp_path, timeout=420):
+    env = dict(os.environ, OMP_NUM_THREADS="1")
+    cmd = [sys.executable, "-m", "torch.distributed.run", "--nproc_per_node=2", "--master_port=29533",
+           "-m", "quietwalk_warp.cli", "train", "--distributed", "--preset", "tiny", "--device", "cpu",
+           "--num-envs", "2", "--run-dir", str(tmp_path / "dist"), *args]  # fmt: skip
+    return subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, env=env)
+
+
+def test_distributed_dry_run_resolves_each_rank(tmp_path):
+    out = _torchrun(["--dry-run"], tmp_path, timeout=180)
+    assert out.returncode == 0, out.stderr[-2000:]
+    ranks = [json.loads(line) for line in out.stdout.splitlines() if line.startswith('{"rank"')]
+    assert sorted(r["rank"]["rank"] for r in ranks) == [0, 1]
+    assert len({r["seed"] for r in ranks}) == 2  # seed + rank
+
+
+@pytest.mark.slow
+def test_distributed_training_on_cpu_gloo(tmp_path):
+    out = _torchrun(["--max-iterations", "1"], tmp_path)
+    assert out.returncode == 0, out.stderr[-3000:]
+    assert (tmp_path / "dist" / "checkpoint.pt").is_file()
