@@ -6,8 +6,8 @@ import h5py
 import numpy as np
 import pytest
 import torch
-
 from quietwalk_warp.envs.g1_model import JOINT_NAMES
+
 from quietwalk_warp.grf.csv_log import import_log
 from quietwalk_warp.grf.data import (
     DatasetSchemaError,
@@ -66,7 +66,9 @@ def test_nan_row_is_named(session):
     session["qdd"][17, 3] = np.nan
     session["qdd"][40, 0] = np.inf
     err = _error(session)
-    assert (err.field, err.row) == ("qdd", 17) and "row 17" in str(err) and "column 3" in str(err) and "2 bad" in str(err)
+    assert (
+        (err.field, err.row) == ("qdd", 17) and "row 17" in str(err) and "column 3" in str(err) and "2 bad" in str(err)
+    )
 
 
 def test_wrong_rate_time_column_is_named(session):
@@ -110,9 +112,8 @@ def test_writer_reader_round_trip_and_file_rate(tmp_path, session):
         load_dataset(tmp_path / "fast.h5")
     assert info.value.field == "rate_hz"
     # a failing writer leaves the previous file untouched
-    with pytest.raises(DatasetSchemaError):
-        with DatasetWriter(path, append=True) as w:
-            w.add_session(dict(session, q=session["q"][:, :3]), META)
+    with pytest.raises(DatasetSchemaError), DatasetWriter(path, append=True) as w:
+        w.add_session(dict(session, q=session["q"][:, :3]), META)
     assert len(load_dataset(path).sessions) == 2
     # a corrupted file is re-validated on load
     with h5py.File(path, "r+") as f:

@@ -7,15 +7,15 @@ import json
 import numpy as np
 import pytest
 import torch
-
 from quietwalk_warp.envs.g1_model import DEFAULT_POSE
+
+from quietwalk_warp.grf.data import load_dataset
 from quietwalk_warp.grf.evaluate import evaluate_checkpoint, grf_metrics
 from quietwalk_warp.grf.losses import ABLATIONS, LossConfig, LossWeights, ablation_weights, grf_pinn_loss
 from quietwalk_warp.grf.model import GRFModelConfig, GRFOutput
 from quietwalk_warp.grf.predictor import GRFPredictor
 from quietwalk_warp.grf.synthetic import write_synthetic_dataset
 from quietwalk_warp.grf.train import GRFTrainConfig, load_checkpoint, train_grf
-from quietwalk_warp.grf.data import load_dataset
 from quietwalk_warp.grf.windows import WindowSet
 
 TINY_MODEL = {"dynamics_hidden": (8,), "potential_hidden": (8,), "sequence_hidden": 32}
@@ -31,7 +31,7 @@ def _one_torch_thread():
 
 
 def _config(**kw) -> GRFTrainConfig:
-    base = dict(epochs=4, batch_size=64, steps_per_epoch=10, label="grf", model=GRFModelConfig(**TINY_MODEL))
+    base = {"epochs": 4, "batch_size": 64, "steps_per_epoch": 10, "label": "grf", "model": GRFModelConfig(**TINY_MODEL)}
     return GRFTrainConfig(**{**base, **kw})
 
 
@@ -173,7 +173,7 @@ def test_cli_ablation_train_eval_plots(tmp_path, capsys):
     parser = argparse.ArgumentParser(prog="quietwalk")
     register(parser.add_subparsers(dest="command"))
     data = tmp_path / "d.h5"
-    run = lambda *argv: parser.parse_args([str(a) for a in argv]).func(parser.parse_args([str(a) for a in argv]))  # noqa
+    run = lambda *argv: parser.parse_args([str(a) for a in argv]).func(parser.parse_args([str(a) for a in argv]))
     assert run("grf-synth", data, "--sessions", 4, "--test-sessions", 2, "--steps", 80) == 0
     cfg = tmp_path / "cfg.json"
     cfg.write_text(json.dumps({"model": TINY_MODEL, "label": "grf"}))

@@ -24,7 +24,7 @@ _EXPORTS = {
     "GRFPredictor": "predictor",
     "write_synthetic_dataset": "synthetic",
 }  # fmt: skip
-__all__ = sorted(_EXPORTS)
+__all__ = list(_EXPORTS)
 
 
 def __getattr__(name: str):

@@ -33,7 +33,10 @@ def _train(args: argparse.Namespace) -> int:
     else:
         result = train_grf(dataset, out, config, resume=not args.no_resume)
         checkpoints = {"C1": result.best_checkpoint}
-        print(f"best epoch {result.best_epoch + 1}: val {config.select_by} {result.best_val:.4f} -> {result.best_checkpoint}")
+        print(
+            f"best epoch {result.best_epoch + 1}: val {config.select_by} {result.best_val:.4f} "
+            f"-> {result.best_checkpoint}"
+        )
     if any(s.meta.get("split") == "test" for s in dataset.sessions):
         evals = {name: evaluate_checkpoint(ckpt, dataset, device=args.device) for name, ckpt in checkpoints.items()}
         print(format_table(evals))
@@ -100,7 +103,9 @@ def register(subparsers) -> None:
     p.add_argument("--lr", type=float, default=1e-3, help="Adam learning rate (default 1e-3)")
     p.add_argument("--steps-per-epoch", type=int, default=None, help="batches per epoch (default: one pass)")
     p.add_argument("--seed", type=int, default=0, help="seed of init and batch order (default 0)")
-    p.add_argument("--label", choices=("grf_insole", "grf"), default="grf_insole", help="target field (default grf_insole)")
+    p.add_argument(
+        "--label", choices=("grf_insole", "grf"), default="grf_insole", help="target field (default grf_insole)"
+    )
     p.add_argument("--config", default=None, help="JSON file overriding GRFTrainConfig fields (e.g. model, loss)")
     p.add_argument("--ablation", action="store_true", help="train C1 full, C2 -grf, C3 -dyn, C4 -swing, C5 -smooth")
     p.add_argument("--device", default="cpu", help="cpu or cuda:N (default cpu)")
@@ -115,8 +120,12 @@ def register(subparsers) -> None:
     p.add_argument("checkpoint", help="best.pt, a run folder, or an ablation folder")
     p.add_argument("data", help="dataset file (.h5)")
     p.add_argument("--plots", default=None, help="folder for predicted-vs-measured PNGs")
-    p.add_argument("--split", default="test", choices=("test", "val", "train"), help="sessions to evaluate (default test)")
-    p.add_argument("--target", default=None, choices=("grf_insole", "grf"), help="compare against (default: training label)")
+    p.add_argument(
+        "--split", default="test", choices=("test", "val", "train"), help="sessions to evaluate (default test)"
+    )
+    p.add_argument(
+        "--target", default=None, choices=("grf_insole", "grf"), help="compare against (default: training label)"
+    )
     p.add_argument("--json", default=None, help="also write the metrics to this JSON file")
     p.add_argument("--no-per-mode", action="store_true", help="only the overall rows")
     p.add_argument("--device", default="cpu", help="cpu or cuda:N (default cpu)")

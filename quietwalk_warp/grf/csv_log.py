@@ -74,7 +74,9 @@ def _column(path: Path, header: list[str], rows: list[list[str]], name: str, kin
     return out
 
 
-def parse_log(path: str | os.PathLike, *, rate_hz: float = RATE_HZ, allow_extra_columns: bool = False) -> tuple[dict, dict]:
+def parse_log(
+    path: str | os.PathLike, *, rate_hz: float = RATE_HZ, allow_extra_columns: bool = False
+) -> tuple[dict, dict]:
     """Parse a CSV log into (arrays, session metadata additions) in the dataset schema (not yet validated)."""
     from quietwalk_warp.envs.g1_model import JOINT_NAMES
 
@@ -104,7 +106,9 @@ def parse_log(path: str | os.PathLike, *, rate_hz: float = RATE_HZ, allow_extra_
             continue
         if len(present) != len(cols):
             missing = f"{fld}_{JOINT_NAMES[cols.index(None)]}"
-            raise DatasetSchemaError(f"{path}: column {missing!r} missing ({len(present)} of 29 joints present)", field=fld)
+            raise DatasetSchemaError(
+                f"{path}: column {missing!r} missing ({len(present)} of 29 joints present)", field=fld
+            )
         arrays[fld] = np.stack([take(c) for c in cols], axis=1)
     for fld, suffixes in _VECTORS.items():
         names = [f"{fld}_{s}" for s in suffixes]

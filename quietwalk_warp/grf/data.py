@@ -139,7 +139,9 @@ def validate_session(
         if num_rows is None:
             num_rows = arr.shape[0]
         elif arr.shape[0] != num_rows:
-            raise DatasetSchemaError(f"has {arr.shape[0]} rows, other fields have {num_rows}", session=session, field=name)
+            raise DatasetSchemaError(
+                f"has {arr.shape[0]} rows, other fields have {num_rows}", session=session, field=name
+            )
         if spec.kind == "float":
             if not (np.issubdtype(arr.dtype, np.floating) or np.issubdtype(arr.dtype, np.integer)):
                 raise DatasetSchemaError(f"dtype {arr.dtype} is not numeric", session=session, field=name)
@@ -226,7 +228,9 @@ class DatasetWriter:
         append: start from the sessions already in ``path`` (its rate must match).
     """
 
-    def __init__(self, path: str | os.PathLike, meta: dict | None = None, *, rate_hz: float = RATE_HZ, append: bool = False):
+    def __init__(
+        self, path: str | os.PathLike, meta: dict | None = None, *, rate_hz: float = RATE_HZ, append: bool = False
+    ):
         import h5py
 
         from quietwalk_warp.envs.g1_model import JOINT_NAMES
@@ -249,7 +253,9 @@ class DatasetWriter:
             self._file = h5py.File(self._tmp, "w")
             self._file.create_group("sessions")
         self.meta = {**base, **(meta or {})}
-        self.meta.update(format=FORMAT_NAME, version=FORMAT_VERSION, rate_hz=float(rate_hz), joint_names=list(JOINT_NAMES))
+        self.meta.update(
+            format=FORMAT_NAME, version=FORMAT_VERSION, rate_hz=float(rate_hz), joint_names=list(JOINT_NAMES)
+        )
         self.meta.setdefault("motion_modes", [])
         self._file.attrs["meta"] = json.dumps(self.meta, sort_keys=True)
         self._closed = False
@@ -274,7 +280,11 @@ class DatasetWriter:
             raise DatasetSchemaError("duplicate session id", session=sid)
         session_meta.setdefault("split", "auto")
         clean = validate_session(
-            arrays, session_meta, rate_hz=self.meta["rate_hz"], session=sid, motion_modes=tuple(self.meta["motion_modes"])
+            arrays,
+            session_meta,
+            rate_hz=self.meta["rate_hz"],
+            session=sid,
+            motion_modes=tuple(self.meta["motion_modes"]),
         )
         group = self._file["sessions"].create_group(sid)
         for name, arr in clean.items():
@@ -298,7 +308,7 @@ class DatasetWriter:
                 os.unlink(self._tmp)
             self._closed = True
 
-    def __enter__(self) -> DatasetWriter:
+    def __enter__(self):
         return self
 
     def __exit__(self, exc_type, exc, tb) -> None:
@@ -356,7 +366,9 @@ def load_dataset(path: str | os.PathLike, *, expected_rate_hz: float | None = RA
         if meta.get("format") != FORMAT_NAME:
             raise DatasetSchemaError(f"{path}: format {meta.get('format')!r}, expected {FORMAT_NAME!r}", field="format")
         if meta.get("version") != FORMAT_VERSION:
-            raise DatasetSchemaError(f"{path}: version {meta.get('version')}, this reader reads {FORMAT_VERSION}", field="version")
+            raise DatasetSchemaError(
+                f"{path}: version {meta.get('version')}, this reader reads {FORMAT_VERSION}", field="version"
+            )
         rate = float(meta.get("rate_hz", 0))
         if expected_rate_hz is not None and abs(rate - expected_rate_hz) > 1e-6:
             raise DatasetSchemaError(
@@ -393,7 +405,7 @@ def split_sessions(dataset: GRFDataset, *, val_fraction: float = 0.2, seed: int 
         (auto.append(s) if split == "auto" else out[split].append(s))
     if auto:
         order = np.random.default_rng(seed).permutation(len(auto))
-        num_val = int(round(val_fraction * len(auto)))
+        num_val = round(val_fraction * len(auto))
         if num_val == 0 and val_fraction > 0 and len(auto) >= 2 and not out["val"]:
             num_val = 1
         for rank, i in enumerate(order):

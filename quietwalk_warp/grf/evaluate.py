@@ -104,7 +104,11 @@ def evaluate_checkpoint(
 
 def format_table(results: dict[str, EvalResult], *, per_mode: bool = True) -> str:
     """Text rendering of Table I: one row per config (and per motion mode), per-foot RMSE / MAE [N] and R^2."""
-    head = f"{'Config':<16} {'mode':<10} | {'L RMSE':>8} {'L MAE':>8} {'L R2':>7} | {'R RMSE':>8} {'R MAE':>8} {'R R2':>7} | {'N':>6}"
+    foot = "{:>8} {:>8} {:>7}"
+    head = (
+        f"{'Config':<16} {'mode':<10} | {foot.format('L RMSE', 'L MAE', 'L R2')} | "
+        f"{foot.format('R RMSE', 'R MAE', 'R R2')} | {'N':>6}"
+    )
     lines = [head, "-" * len(head)]
 
     def row(name, mode, m):

@@ -74,23 +74,26 @@ def _stance_progress(force: np.ndarray, threshold: float) -> tuple[np.ndarray, n
 
 
 def simulate_insole(
-    grf: np.ndarray, rng: np.random.Generator, model: InsoleModel = InsoleModel()
+    grf: np.ndarray, rng: np.random.Generator, model: InsoleModel | None = None
 ) -> tuple[np.ndarray, np.ndarray]:
     """Simulate the insoles of one recording session.
 
     Args:
         grf: (T, 2) true vertical GRF per foot [N].
         rng: randomness for gains, biases (once per call) and noise.
-        model: sensor parameters.
+        model: sensor parameters (default ``InsoleModel()``).
 
     Returns:
         (grf_insole (T, 2), cells (T, 2, 8)), float32 [N].
     """
+    model = model or InsoleModel()
     grf = np.asarray(grf, dtype=np.float64)
     if grf.ndim != 2 or grf.shape[1] != 2:
         raise ValueError(f"simulate_insole: grf must have shape (T, 2), got {grf.shape}")
     if not np.all(np.isfinite(grf)):
-        raise ValueError(f"simulate_insole: grf has non-finite values at row {int(np.flatnonzero(~np.isfinite(grf).all(1))[0])}")
+        raise ValueError(
+            f"simulate_insole: grf has non-finite values at row {int(np.flatnonzero(~np.isfinite(grf).all(1))[0])}"
+        )
     cell_x = np.asarray(model.cell_x)
     T = grf.shape[0]
     cells = np.zeros((T, 2, CELLS_PER_FOOT))

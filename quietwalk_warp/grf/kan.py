@@ -14,6 +14,7 @@ All operations support reverse- and forward-mode autograd (``torch.func.jvp``), 
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Sequence
 
 import torch
@@ -136,7 +137,7 @@ class KAN(nn.Module):
         if len(widths) < 2:
             raise ValueError(f"KAN: widths needs at least (in, out), got {widths}")
         self.widths = widths
-        self.layers = nn.ModuleList(KANLayer(a, b, **layer_kwargs) for a, b in zip(widths[:-1], widths[1:]))
+        self.layers = nn.ModuleList(KANLayer(a, b, **layer_kwargs) for a, b in itertools.pairwise(widths))
         self.norms = nn.ModuleList(nn.LayerNorm(w, elementwise_affine=False) for w in widths[1:-1])
         with torch.no_grad():
             self.layers[-1].base_weight.mul_(final_init_scale)

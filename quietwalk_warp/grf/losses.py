@@ -4,7 +4,7 @@
 
 per sample and frame of the window, averaged over samples and frames (norms over feet / joints as in the paper):
 
-    L_grf    = || f~_pred - f~_gt ||^2                      f~ = (f - mu_f) / sigma_f, (mu_f, sigma_f) per foot, train set
+    L_grf    = || f~_pred - f~_gt ||^2                      f~ = (f - mu_f) / sigma_f, (mu_f, sigma_f): train set
     L_dyn    = || (tau_c - J_n^T f_pred) / tau_max ||^2     residual per joint divided by its effort limit [N m]
     L_swing  = || (1 - c) . (f~_pred - 0~) ||^2             c = f_gt > contact_threshold_n, 0~ = (0 - mu_f) / sigma_f
     L_smooth = 1/(H-1) sum_{t=2..H} || f_pred(t) - f_pred(t-1) ||^2 / sigma_f^2

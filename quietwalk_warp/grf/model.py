@@ -15,6 +15,7 @@ still get gradients; evaluation and deployment use the hard max.
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass
 
 import numpy as np
@@ -89,7 +90,11 @@ class GRFModelConfig:
             raise ValueError(f"GRFModelConfig.train_smooth_beta: must be > 0 or None, got {self.train_smooth_beta}")
 
     def kan_kwargs(self) -> dict:
-        return {"grid_size": self.kan_grid_size, "spline_order": self.kan_spline_order, "grid_range": self.kan_grid_range}
+        return {
+            "grid_size": self.kan_grid_size,
+            "spline_order": self.kan_spline_order,
+            "grid_range": self.kan_grid_range,
+        }
 
 
 class CausalTCN(nn.Module):
@@ -99,7 +104,7 @@ class CausalTCN(nn.Module):
         super().__init__()
         self.kernel = kernel
         widths = [in_features] + [hidden] * layers
-        self.convs = nn.ModuleList(nn.Conv1d(a, b, kernel) for a, b in zip(widths[:-1], widths[1:]))
+        self.convs = nn.ModuleList(nn.Conv1d(a, b, kernel) for a, b in itertools.pairwise(widths))
         self.head = nn.Linear(hidden, out_features)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
@@ -151,14 +156,18 @@ class GRFPINN(nn.Module):
         self.config = config
         kan = config.kan_kwargs()
         self.dynamics = DynamicsKAN(nominal_mass, hidden=config.dynamics_hidden, eps=config.mass_eps, **kan)
-        self.potential = PotentialKAN(NUM_JOINTS, hidden=config.potential_hidden, potential_scale=config.potential_scale, **kan)
+        self.potential = PotentialKAN(
+            NUM_JOINTS, hidden=config.potential_hidden, potential_scale=config.potential_scale, **kan
+        )
         if config.sequence_net == "tcn":
             self.sequence = CausalTCN(
                 NUM_FEATURES, NUM_JOINTS, hidden=config.sequence_hidden, layers=config.sequence_layers,
                 kernel=config.sequence_kernel,
             )  # fmt: skip
         else:
-            self.sequence = GRUNet(NUM_FEATURES, NUM_JOINTS, hidden=config.sequence_hidden, layers=config.sequence_layers)
+            self.sequence = GRUNet(
+                NUM_FEATURES, NUM_JOINTS, hidden=config.sequence_hidden, layers=config.sequence_layers
+            )
         with torch.no_grad():
             self.sequence.head.weight.mul_(config.tau_eff_init_scale)
             self.sequence.head.bias.zero_()
@@ -209,7 +218,12 @@ class GRFPINN(nn.Module):
 
     # -- forward ------------------------------------------------------------------------------------------------------
     def forward(
-        self, features: torch.Tensor, *, last_only: bool = False, smooth: bool | None = None, create_graph: bool | None = None
+        self,
+        features: torch.Tensor,
+        *,
+        last_only: bool = False,
+        smooth: bool | None = None,
+        create_graph: bool | None = None,
     ) -> GRFOutput:
         """Predict the per-frame GRF of proprio windows.
 

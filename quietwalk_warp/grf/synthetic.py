@@ -6,7 +6,7 @@ and qdd is the backward difference of the 50 Hz qd, as a robot computes it. Labe
 the total vertical force is m (g + z''), with the centre of mass bobbing twice per gait cycle, z = a cos(2 phi),
 shared between the feet by the gait phase (single support when |sin phi| > 0.25, linear hand-over in between).
 The GRF is thus a known function of the joint-trajectory phase, which the q/qd history encodes; it is *not* a
-whole-body simulation (no impacts, no slip). Insole readings come from :func:`quietwalk_warp.grf.insole.simulate_insole`.
+whole-body simulation (no impacts, no slip). Insole readings: :func:`quietwalk_warp.grf.insole.simulate_insole`.
 """
 
 from __future__ import annotations
@@ -44,7 +44,7 @@ def synthetic_session(
     motion_mode: str,
     rate_hz: float = RATE_HZ,
     mass_kg: float = 35.0,
-    insole: InsoleModel = InsoleModel(),
+    insole: InsoleModel | None = None,
 ) -> dict[str, np.ndarray]:
     """One session's arrays (``steps`` rows at ``rate_hz``) in the dataset schema, incl. grf and grf_insole."""
     if motion_mode not in MOTION_MODES:
@@ -99,8 +99,8 @@ def synthetic_session(
         "turn": (0.0, 0.0, float(yaw_rate[0])),
     }[motion_mode]
     grf_50 = grf[pick]
-    grf_insole, cells = simulate_insole(grf_50, rng, insole)
-    f32 = lambda a: np.ascontiguousarray(a, dtype=np.float32)  # noqa: E731
+    grf_insole, cells = simulate_insole(grf_50, rng, insole or InsoleModel())
+    f32 = lambda a: np.ascontiguousarray(a, dtype=np.float32)
     return {
         "q": f32(q[pick]),
         "qd": f32(qd),
@@ -123,12 +123,19 @@ def write_synthetic_dataset(
     num_test_sessions: int = 4,
     steps: int = 300,
     seed: int = 0,
-    insole: InsoleModel = InsoleModel(),
+    insole: InsoleModel | None = None,
 ) -> str:
     """Write a synthetic dataset: ``num_sessions`` train/val ("auto") and ``num_test_sessions`` test sessions,
     cycling through the four motion modes; returns the path."""
     rng = np.random.default_rng(seed)
-    meta = {"source": "synthetic", "generator": __name__, "seed": seed, "insole": insole.to_dict(), "robot": "unitree_g1_29dof"}
+    insole = insole or InsoleModel()
+    meta = {
+        "source": "synthetic",
+        "generator": __name__,
+        "seed": seed,
+        "insole": insole.to_dict(),
+        "robot": "unitree_g1_29dof",
+    }
     with DatasetWriter(path, meta) as writer:
         for k in range(num_sessions + num_test_sessions):
             mode = MOTION_MODES[k % len(MOTION_MODES)]

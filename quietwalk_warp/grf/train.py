@@ -30,7 +30,7 @@ from quietwalk_warp.io import atomic_torch_save, atomic_write_json, git_revision
 from .data import LABEL_FIELDS, RATE_HZ, GRFDataset, load_dataset, split_sessions
 from .dynamics import effort_limits, nominal_mass_matrix
 from .losses import ABLATIONS, LossConfig, LossWeights, ablation_weights, grf_pinn_loss
-from .model import GRFModelConfig, GRFPINN
+from .model import GRFPINN, GRFModelConfig
 from .windows import WindowSet
 
 CHECKPOINT_FORMAT = "quietwalk-grf-pinn"
@@ -113,7 +113,9 @@ class TrainResult:
         return self.out_dir / "best.pt"
 
 
-def build_model(config: GRFModelConfig, nominal_mass: np.ndarray | None = None, effort: np.ndarray | None = None) -> GRFPINN:
+def build_model(
+    config: GRFModelConfig, nominal_mass: np.ndarray | None = None, effort: np.ndarray | None = None
+) -> GRFPINN:
     """A fresh GRFPINN with the G1's nominal mass matrix and effort limits (from the MJCF unless given)."""
     nominal_mass = nominal_mass_matrix() if nominal_mass is None else nominal_mass
     effort = effort_limits() if effort is None else effort
@@ -214,7 +216,9 @@ def train_grf(
             raise ValueError(f"train_grf: the {name} split is empty (sessions: {len(dataset.sessions)}); "
                              "add sessions or set their 'split'")  # fmt: skip
     H = config.model.history
-    train_set = WindowSet(splits["train"], history=H, label=config.label, motion_modes=dataset.motion_modes, device=device)
+    train_set = WindowSet(
+        splits["train"], history=H, label=config.label, motion_modes=dataset.motion_modes, device=device
+    )
     val_set = WindowSet(splits["val"], history=H, label=config.label, motion_modes=dataset.motion_modes, device=device)
     if len(train_set) == 0 or len(val_set) == 0:
         raise ValueError(f"train_grf: no {H}-frame windows in the train or val split (sessions shorter than H?)")
@@ -238,7 +242,9 @@ def train_grf(
     if resume and last_path.is_file():
         last = torch.load(last_path, map_location="cpu", weights_only=False)
         if _comparable(last["config"]) != _comparable(config.to_dict()):
-            raise ValueError(f"train_grf: {last_path} was written with a different config; use another --out or no resume")
+            raise ValueError(
+                f"train_grf: {last_path} was written with a different config; use another --out or no resume"
+            )
         model.load_state_dict(last["model_state"])
         model.dls_damping = float(last["dls_damping"])
         optimizer.load_state_dict(last["optimizer"])

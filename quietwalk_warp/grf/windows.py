@@ -52,7 +52,9 @@ class WindowSet:
         offset = 0
         for k, s in enumerate(sessions):
             if label not in s.arrays:
-                raise DatasetSchemaError(f"label field missing (training label is {label!r})", session=s.id, field=label)
+                raise DatasetSchemaError(
+                    f"label field missing (training label is {label!r})", session=s.id, field=label
+                )
             features.append(np.concatenate([s.arrays[name] for name in FEATURE_FIELDS], axis=1))
             labels.append(s.arrays[label])
             truths.append(s.arrays.get("grf"))
@@ -65,7 +67,7 @@ class WindowSet:
         lookup = {m: i for i, m in enumerate(mode_names)}
         self.mode_names = mode_names
         self.device = torch.device(device)
-        as_t = lambda a, dt=torch.float32: torch.as_tensor(np.ascontiguousarray(a), dtype=dt, device=self.device)  # noqa: E731
+        as_t = lambda a, dt=torch.float32: torch.as_tensor(np.ascontiguousarray(a), dtype=dt, device=self.device)
         empty = np.zeros((0,))
         self.features = as_t(np.concatenate(features) if features else np.zeros((0, 93)))
         self.labels = as_t(np.concatenate(labels) if labels else np.zeros((0, 2)))
