@@ -82,7 +82,7 @@ class G1EnvConfig:
     episode_length_s: float = 20.0  # [s]
     history_length: int = 6  # control frames of proprioception in the policy observation
     action_mode: str = "delta"  # "delta": q_des = q_cur + scale*clip(a) (paper); "offset": q_des = q0 + scale*clip(a)
-    action_scale: float = 0.25  # per-joint scale = action_scale * effort_limit / Kp  [rad per unit action]
+    action_scale: float = 1.0  # per-joint scale = action_scale * effort_limit / Kp [rad per unit action]: 0.29 rad hip, 0.46 knee, 0.25 ankle
     action_clip: float = 5.0  # actions clipped to [-clip, clip] before scaling
     gains: str = "quietwalk"  # PD gain preset (envs.g1_model.GAIN_PRESETS)
     footwear: tuple[str, ...] = ("barefoot",)  # per-world footwear names, cycled over the worlds

@@ -278,11 +278,16 @@ def get_footwear(name: str | Footwear) -> Footwear:
         raise ValueError(f"unknown footwear {name!r}; known: {sorted(FOOTWEAR)}") from None
 
 
+SURFACE_ALIASES = {"flat": "concrete"}
+"""The simulator's default rigid ``flat`` ground is scored as concrete (a heavy, stiff slab)."""
+
+
 def get_surface(name: str | Surface) -> Surface:
     """A surface preset by name (or pass a ``Surface`` through); unknown names list the known ones."""
     if isinstance(name, Surface):
         return name
+    name = SURFACE_ALIASES.get(str(name), str(name))
     try:
-        return SURFACES[str(name)]
+        return SURFACES[name]
     except KeyError:
         raise ValueError(f"unknown surface {name!r}; known: {sorted(SURFACES)}") from None
