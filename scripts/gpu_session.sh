@@ -31,7 +31,7 @@ torch.save(ck, "$OUT/checkpoint_light.pt")
 json.dump(ck["history"], open("$OUT/history.json", "w"))
 print("light checkpoint at iteration", ck["iteration"])
 PY
-    python -m quietwalk_warp.cli export "$RUN/checkpoint.pt" --out "$OUT/export" 2>&1 | tail -5
+    # (export runs on the developer machine: the staged Warp has no CPU kernel compiler)
     ;;
 esac
 ls -la "$OUT"
