@@ -9,7 +9,10 @@ import dataclasses
 import math
 from dataclasses import dataclass, field
 
+import numpy as np
+
 ACTION_MODES = ("delta", "offset")
+FOOT_COLLISIONS = ("auto", "menagerie", "spheres")
 
 
 @dataclass
@@ -85,8 +88,14 @@ class G1EnvConfig:
     action_scale: float = 1.0  # per-joint scale = action_scale * effort_limit / Kp [rad per unit action]: 0.29 rad hip, 0.46 knee, 0.25 ankle
     action_clip: float = 5.0  # actions clipped to [-clip, clip] before scaling
     gains: str = "quietwalk"  # PD gain preset (envs.g1_model.GAIN_PRESETS)
-    footwear: tuple[str, ...] = ("barefoot",)  # per-world footwear names, cycled over the worlds
-    surface: tuple[str, ...] = ("flat",)  # per-world surface presets, cycled over the worlds
+    footwear: tuple[str, ...] = ("barefoot",)  # per-world footwear names (assets.footwear presets), cycled
+    footwear_mix: dict[str, float] | None = None  # {name: share}: worlds split in these proportions (overrides footwear)
+    footwear_density: str = "unified"  # foot+shoe mass model: "unified" (paper) or "per_material" (assets.footwear)
+    foot_collision: str = "auto"  # "menagerie" (4 spheres, barefoot only), "spheres" (8 per foot, any footwear), "auto"
+    sole_compliance: bool = False  # shoe sole spring in series with the floor (beyond the paper; off by default)
+    surface: tuple[str, ...] = ("flat",)  # per-world surface presets (envs.surfaces.SURFACES), cycled over the worlds
+    terrain: str | None = None  # rough terrain for all worlds (envs.surfaces.TERRAINS), replacing the ground plane
+    terrain_size: float = 20.0  # [m] side of the square terrain heightfield, centred at the origin
     reset_joint_noise: float = 0.1  # [rad] uniform half-width around the default pose at reset
     reset_yaw: bool = True  # random initial heading
     termination_height: float = 0.45  # [m] pelvis below this ends the episode (fall)
@@ -96,8 +105,8 @@ class G1EnvConfig:
     use_graph: bool = True  # capture the physics substeps in a graph (CUDA graph, or Warp's CPU graph)
     solver_iterations: int = 10
     solver_ls_iterations: int = 20
-    njmax: int = 80  # constraint rows per world
-    nconmax: int = 24  # contacts per world
+    njmax: int | None = None  # constraint rows per world; None: sized for the foot spheres (80 for the menagerie's)
+    nconmax: int | None = None  # contacts per world; None: sized for the foot spheres (24 for the menagerie's)
     commands: CommandConfig = field(default_factory=CommandConfig)
     rewards: RewardConfig = field(default_factory=RewardConfig)
     noise: NoiseConfig = field(default_factory=NoiseConfig)
@@ -119,8 +128,9 @@ class G1EnvConfig:
         _positive_int(self.history_length, "history_length")
         _positive_int(self.solver_iterations, "solver_iterations")
         _positive_int(self.solver_ls_iterations, "solver_ls_iterations")
-        _positive_int(self.njmax, "njmax")
-        _positive_int(self.nconmax, "nconmax")
+        for name in ("njmax", "nconmax"):
+            if getattr(self, name) is not None:
+                _positive_int(getattr(self, name), name)
         if not isinstance(self.seed, int):
             raise ValueError(f"seed: expected an int, got {self.seed!r}")
         for name in ("sim_dt", "episode_length_s", "action_scale", "action_clip", "termination_height",
@@ -138,10 +148,7 @@ class G1EnvConfig:
             raise ValueError(f"gains: unknown preset {self.gains!r}; known: {sorted(GAIN_PRESETS)}")
         if self.reset_joint_noise < 0:
             raise ValueError(f"reset_joint_noise: must be >= 0, got {self.reset_joint_noise}")
-        if not self.footwear or not all(isinstance(f, str) for f in self.footwear):
-            raise ValueError(f"footwear: expected a non-empty tuple of names, got {self.footwear!r}")
-        if not self.surface or not all(isinstance(s, str) for s in self.surface):
-            raise ValueError(f"surface: expected a non-empty tuple of names, got {self.surface!r}")
+        self._validate_footwear_and_surfaces()
         c = self.commands
         for name in ("lin_vel_x", "lin_vel_y", "ang_vel_z", "resample_time"):
             lo, hi = _pair(getattr(c, name), f"commands.{name}")
@@ -170,6 +177,46 @@ class G1EnvConfig:
                 raise ValueError(f"noise.{name}: must be >= 0, got {getattr(n, name)}")
         return self
 
+    def _validate_footwear_and_surfaces(self) -> None:
+        from ..assets.footwear import DENSITY_MODES, FOOTWEAR_PRESETS
+        from .surfaces import SURFACES, TERRAINS
+
+        validate_names(self.footwear, "footwear", FOOTWEAR_PRESETS)
+        if self.footwear_mix is not None:
+            validate_mix(self.footwear_mix, "footwear_mix", FOOTWEAR_PRESETS)
+        if self.footwear_density not in DENSITY_MODES:
+            raise ValueError(f"footwear_density: expected one of {DENSITY_MODES}, got {self.footwear_density!r}")
+        if self.foot_collision not in FOOT_COLLISIONS:
+            raise ValueError(f"foot_collision: expected one of {FOOT_COLLISIONS}, got {self.foot_collision!r}")
+        if self.foot_collision == "menagerie" and set(self.footwear_per_world()) != {"barefoot"}:
+            raise ValueError("foot_collision: 'menagerie' (the 4 menagerie foot spheres) is barefoot only; "
+                             "use 'spheres' or 'auto' for footwear")  # fmt: skip
+        if not isinstance(self.sole_compliance, bool):
+            raise ValueError(f"sole_compliance: expected a bool, got {self.sole_compliance!r}")
+        validate_names(self.surface, "surface", SURFACES)
+        if self.terrain is not None:
+            if self.terrain not in TERRAINS:
+                raise ValueError(f"terrain: unknown terrain {self.terrain!r}; known: {sorted(TERRAINS)}")
+            if tuple(self.surface) != ("flat",):
+                raise ValueError(f"surface: leave it at ('flat',) with a terrain (terrain {self.terrain!r} sets the "
+                                 f"contact preset {TERRAINS[self.terrain].surface!r}); got {self.surface!r}")  # fmt: skip
+        _positive_float(self.terrain_size, "terrain_size")
+        if self.terrain_size < 1.0:
+            raise ValueError(f"terrain_size: must be >= 1 m, got {self.terrain_size}")
+
+    def footwear_per_world(self) -> list[str]:
+        """Footwear name of each world: ``footwear_mix`` split by :func:`assign_mix`, else ``footwear`` cycled."""
+        spec = self.footwear_mix if self.footwear_mix is not None else self.footwear
+        return assign_per_world(spec, self.num_envs)
+
+    def surface_per_world(self) -> list[str]:
+        """Surface preset of each world: the terrain's contact preset, else ``surface`` cycled over the worlds."""
+        if self.terrain is not None:
+            from .surfaces import TERRAINS
+
+            return [TERRAINS[self.terrain].surface] * self.num_envs
+        return assign_per_world(self.surface, self.num_envs)
+
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)
 
@@ -189,6 +236,51 @@ class G1EnvConfig:
             if k in d and isinstance(d[k], list):
                 d[k] = tuple(d[k])
         return cls(**d)
+
+
+def validate_names(names, field_name: str, known) -> None:
+    """A non-empty tuple of known names, else ValueError naming ``field_name`` and listing the known names."""
+    if isinstance(names, str) or not isinstance(names, (tuple, list)) or not names:
+        raise ValueError(f"{field_name}: expected a non-empty tuple of names, got {names!r}")
+    unknown = [n for n in names if not isinstance(n, str) or n not in known]
+    if unknown:
+        raise ValueError(f"{field_name}: unknown names {unknown}; known: {sorted(known)}")
+
+
+def validate_mix(mix, field_name: str, known) -> None:
+    """A {name: share} dict of known names with finite shares >= 0 and a positive sum, else ValueError."""
+    if not isinstance(mix, dict) or not mix:
+        raise ValueError(f"{field_name}: expected a non-empty {{name: share}} dict, got {mix!r}")
+    validate_names(tuple(mix), field_name, known)
+    for name, share in mix.items():
+        if isinstance(share, bool) or not isinstance(share, (int, float)) or not math.isfinite(share) or share < 0:
+            raise ValueError(f"{field_name}[{name!r}]: share must be a finite number >= 0, got {share!r}")
+    if sum(mix.values()) <= 0:
+        raise ValueError(f"{field_name}: shares must not all be 0")
+
+
+def assign_mix(mix: dict[str, float], n: int) -> list[str]:
+    """Split ``n`` worlds over ``mix`` {name: share}: counts by largest remainder (ties in dict order), names
+    interleaved so that every run of worlds holds about the same proportions (deterministic, no RNG)."""
+    names, shares = list(mix), np.asarray([float(v) for v in mix.values()])
+    quota = shares / shares.sum() * n
+    counts = np.floor(quota).astype(int)
+    order = sorted(range(len(names)), key=lambda i: (-(quota[i] - counts[i]), i))
+    for i in order[: n - counts.sum()]:
+        counts[i] += 1
+    out, given = [], np.zeros(len(names))
+    for w in range(n):  # stride scheduling: the name furthest behind its quota goes next
+        i = int(np.argmax(np.where(given < counts, counts * (w + 1) / n - given, -np.inf)))
+        out.append(names[i])
+        given[i] += 1
+    return out
+
+
+def assign_per_world(spec, n: int) -> list[str]:
+    """Names of ``n`` worlds from a tuple of names (cycled) or a {name: share} mix (:func:`assign_mix`)."""
+    if isinstance(spec, dict):
+        return assign_mix(spec, n)
+    return [spec[i % len(spec)] for i in range(n)]
 
 
 def _dataclass_from_dict(typ, d: dict, prefix: str):

@@ -120,8 +120,9 @@ class G1Env(VecEnv):
                                                 "Episode_Termination/non_finite", "Metrics/landing_force",
                                                 "Metrics/grf_max", "Metrics/touchdown_speed")})  # fmt: skip
         self.non_finite_resets = z((), dtype=torch.long)
-        self.footwear = [cfg.footwear[i % len(cfg.footwear)] for i in range(n)]
-        self.surface = [cfg.surface[i % len(cfg.surface)] for i in range(n)]
+        self.footwear = list(self.sim.footwear)  # per-world names (set_footwear switches them at reset)
+        self.surface = list(self.sim.surface)
+        self._sole_drop = torch.as_tensor(self.sim.sole_drop, device=d)
         self._read_state()
 
     def _policy_frame_dim(self) -> int:
@@ -247,6 +248,8 @@ class G1Env(VecEnv):
         if self.device.type == "cpu" and not bool(mask.any()):
             return  # free to test on the CPU; on CUDA the masked path runs unconditionally (no host sync)
         n, cfg, m = self.num_envs, self.cfg, mask[:, None]
+        if self.sim.footwear_pending:  # a footwear switch waits for these worlds' reset (host sync until done)
+            self._switch_footwear(mask)
         q = self.default_q + (2.0 * self._rand(n, g1_model.NUM_JOINTS) - 1.0) * cfg.reset_joint_noise
         yaw = (2.0 * self._rand(n) - 1.0) * math.pi if cfg.reset_yaw else torch.zeros(n, device=self.device)
         root = torch.zeros(n, 7, device=self.device)
@@ -275,9 +278,37 @@ class G1Env(VecEnv):
         )
 
     @property
-    def sole_drop(self) -> float:
-        """[m] extra pelvis height at reset for the footwear's sole thickness (leg-length compensation)."""
-        return 0.0
+    def sole_drop(self) -> torch.Tensor:
+        """(N,) [m] extra pelvis height at reset for each world's footwear (leg-length compensation: the asset's
+        ``sole_drop``, so the feet start exactly as high above the floor as barefoot)."""
+        return self._sole_drop
+
+    def set_footwear(self, footwear: tuple[str, ...] | dict[str, float], *, immediately: bool = False) -> None:
+        """Change the worlds' footwear: a tuple of names cycled over the worlds, or a {name: share} mix
+        (``config.assign_mix``). Each world switches at its next reset (episode boundary), so running episodes are
+        not disturbed; with ``immediately`` every world switches now and is reset. A switch rewrites that world's
+        foot spheres, foot inertial, sole point and contact in the one model (no rebuild, graph kept). Needs
+        ``foot_collision='spheres'`` (or ``'auto'`` with a shod world) unless every name is barefoot.
+
+        Raises:
+            ValueError: unknown names (lists the known ones), bad shares, or shoes on a menagerie-foot env.
+        """
+        from ..assets.footwear import FOOTWEAR_PRESETS
+        from .config import assign_per_world, validate_mix, validate_names
+
+        if isinstance(footwear, dict):
+            validate_mix(footwear, "footwear", FOOTWEAR_PRESETS)
+        else:
+            validate_names(footwear, "footwear", FOOTWEAR_PRESETS)
+            footwear = tuple(footwear)
+        self.sim.request_footwear(assign_per_world(footwear, self.num_envs))
+        if immediately:
+            self._reset_worlds(torch.ones(self.num_envs, dtype=torch.bool, device=self.device))
+
+    def _switch_footwear(self, mask: torch.Tensor) -> None:
+        if self.sim.apply_pending(mask.cpu().numpy()):
+            self.footwear = list(self.sim.footwear)
+            self._sole_drop.copy_(torch.as_tensor(self.sim.sole_drop, device=self.device))
 
     def _resample_commands(self) -> None:
         c, n = self.cfg.commands, self.num_envs

@@ -2,9 +2,28 @@
 per control step (explicit PD + solver step + contact-force readout, every substep).
 
 Buffers are Warp arrays; ``G1Env`` views them with ``wp.to_torch`` (same memory, no copies).
+
+Footwear and surfaces (per world, one vectorized model):
+
+* ``foot_collision="menagerie"``: the menagerie's 4 spheres per foot, barefoot only (the cost of the paper's
+  baseline runs). ``"spheres"``: K = ``assets.footwear.NUM_SPHERES`` (8) spheres per foot, every world in its own
+  footwear. ``"auto"`` (default): menagerie when every world is barefoot, else spheres.
+* A world's footwear is written into the finalized model, world by world: its foot spheres' positions
+  (``shape_transform``) and radii (``shape_scale``), the foot links' mass, COM and inertia (the merged foot+shoe
+  link of ``assets.footwear.build_footwear``), and the sole point used for the sole kinematics (on the shoe's contact
+  plane); then ``solver.notify_model_changed(SHAPE_PROPERTIES | BODY_INERTIAL_PROPERTIES)``. Only the edited worlds
+  change; the captured graph stays valid (the solver's arrays are updated in place).
+* Switching footwear between episodes (curriculum) is the same write at a world's reset (``G1Env.set_footwear``).
+* A world's surface (``envs.surfaces``) is written on its foot spheres: friction, ``solref`` (raw MuJoCo values),
+  ``solimp``. With ``sole_compliance`` the shoe's sole spring is put in series with the floor.
+* ``terrain``: one seeded heightfield for all worlds in place of the ground plane.
 """
 
 from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 import warp as wp
@@ -13,12 +32,88 @@ import newton
 
 from ..kernels.observations import launch_grf_accumulate, launch_sole_state
 from ..kernels.pd import launch_pd
-from . import g1_model
+from . import g1_model, surfaces
 from .config import G1EnvConfig
 
+MENAGERIE_SPHERES = 4
+"""Foot spheres per foot in the menagerie G1 (class ``foot``)."""
+SOLREF_MODE_RAW = 1
+"""``model.mujoco.solref_mode`` value: ``model.mujoco.solref`` is passed to MuJoCo as is."""
+_CONTACTS_PER_SPHERE = {False: 1, True: 4}
+"""Contacts one foot sphere may make with a plane / a heightfield (mujoco_warp keeps up to 4 per hfield pair)."""
 
-def build_g1_builder(cfg: G1EnvConfig) -> newton.ModelBuilder:
-    """One G1 articulation (joints in EFFORT mode, feet-only collision) in its default pose."""
+
+@dataclass(frozen=True)
+class FootwearSpec:
+    """What the simulator writes for one footwear, both feet (0 left, 1 right), in the ankle-roll-link frame.
+
+    Attributes:
+        name: preset name.
+        spheres: (2, K, 4) sphere centres and radii [m].
+        mass: (2,) link mass [kg]; com: (2, 3) [m]; inertia: (2, 3, 3) about the COM [kg m^2].
+        sole_point: (2, 3) sole centre on the contact plane [m].
+        sole_drop: contact plane below the barefoot one [m] (pelvis raise at reset).
+        sole: optional sole spring (stiffness [N/m], damping [N s/m]) per foot.
+    """
+
+    name: str
+    spheres: np.ndarray
+    mass: np.ndarray
+    com: np.ndarray
+    inertia: np.ndarray
+    sole_point: np.ndarray
+    sole_drop: float
+    sole: tuple[float, float] | None
+
+
+@lru_cache(maxsize=32)
+def footwear_spec(name: str, density_mode: str = "unified", mjcf: str | None = None) -> FootwearSpec:
+    """Build (cached) the footwear preset ``name`` with ``density_mode`` (``assets.footwear.DENSITY_MODES``)."""
+    from ..assets.footwear import FOOTWEAR_PRESETS, SOLE_CONTACT_ESTIMATES, build_footwear
+
+    if name not in FOOTWEAR_PRESETS:
+        raise ValueError(f"unknown footwear {name!r}; known: {sorted(FOOTWEAR_PRESETS)}")
+    params = dataclasses.replace(FOOTWEAR_PRESETS[name], density_mode=density_mode)
+    sides = [build_footwear(params, side, mjcf_path=mjcf) for side in ("left", "right")]
+    contact = sides[0].contact or SOLE_CONTACT_ESTIMATES.get(name)
+    sole_x, _, _ = g1_model.SOLE_CENTER
+    return FootwearSpec(
+        name=name,
+        spheres=np.stack([a.collision_spheres for a in sides]).astype(np.float64),
+        mass=np.array([a.mass for a in sides]),
+        com=np.stack([a.com for a in sides]),
+        inertia=np.stack([a.inertia for a in sides]),
+        sole_point=np.array([[sole_x, 0.0, a.contact_plane_z] for a in sides]),
+        sole_drop=float(sides[0].sole_drop),
+        sole=None if contact is None else (contact.stiffness, contact.damping),
+    )
+
+
+def resolve_foot_collision(cfg: G1EnvConfig) -> str:
+    """``menagerie`` or ``spheres`` for ``cfg.foot_collision`` (``auto``: menagerie iff every world is barefoot)."""
+    if cfg.foot_collision != "auto":
+        return cfg.foot_collision
+    names = set(cfg.footwear_per_world())
+    return "menagerie" if names == {"barefoot"} else "spheres"
+
+
+def spheres_per_foot(foot_collision: str) -> int:
+    if foot_collision == "menagerie":
+        return MENAGERIE_SPHERES
+    from ..assets.footwear import NUM_SPHERES
+
+    return NUM_SPHERES
+
+
+def build_g1_builder(cfg: G1EnvConfig, foot_spheres: int = MENAGERIE_SPHERES) -> tuple[newton.ModelBuilder, np.ndarray]:
+    """One G1 articulation (joints in EFFORT mode, feet-only collision) in its default pose.
+
+    Args:
+        foot_spheres: collision spheres per foot (>= 4): the menagerie's 4, plus copies of its first sphere.
+
+    Returns:
+        The builder and the (2, foot_spheres) shape indices of each foot's spheres (menagerie ones first).
+    """
     b = newton.ModelBuilder()
     newton.solvers.SolverMuJoCo.register_custom_attributes(b)
     b.add_mjcf(str(g1_model.g1_mjcf_path(cfg.mjcf)), ignore_classes=["collision"], enable_self_collisions=False)
@@ -36,7 +131,47 @@ def build_g1_builder(cfg: G1EnvConfig) -> newton.ModelBuilder:
         b.joint_target_ke[6 + i] = 0.0
         b.joint_target_kd[6 + i] = 0.0
     b.joint_q[2] = g1_model.DEFAULT_PELVIS_HEIGHT
-    return b
+    return b, _foot_spheres(b, foot_spheres)
+
+
+def _foot_spheres(b: newton.ModelBuilder, count: int) -> np.ndarray:
+    """Shape indices (2, count) of each foot's collision spheres, adding spheres like the menagerie's as needed."""
+    body_names = [lbl.rsplit("/", 1)[-1] for lbl in b.body_label]
+    out = []
+    for foot in g1_model.FOOT_BODIES:
+        body = body_names.index(foot)
+        own = [i for i in range(b.shape_count) if b.shape_body[i] == body and b.shape_type[i] == newton.GeoType.SPHERE
+               and b.shape_flags[i] & int(newton.ShapeFlags.COLLIDE_SHAPES)]  # fmt: skip
+        if len(own) != MENAGERIE_SPHERES:
+            raise ValueError(f"mjcf: expected {MENAGERIE_SPHERES} collision spheres on {foot}, found {len(own)}")
+        if count < MENAGERIE_SPHERES:
+            raise ValueError(f"foot_spheres: must be >= {MENAGERIE_SPHERES}, got {count}")
+        src = own[0]
+        shape_cfg = newton.ModelBuilder.ShapeConfig(
+            density=0.0, mu=b.shape_material_mu[src], ke=b.shape_material_ke[src], kd=b.shape_material_kd[src],
+            mu_torsional=b.shape_material_mu_torsional[src], mu_rolling=b.shape_material_mu_rolling[src],
+            margin=b.shape_margin[src], gap=b.shape_gap[src], collision_group=b.shape_collision_group[src],
+            is_visible=False,
+        )  # fmt: skip
+        priority = b.custom_attributes["mujoco:geom_priority"].values.get(src, 0)
+        condim = b.custom_attributes["mujoco:condim"].values.get(src, 3)
+        for k in range(count - MENAGERIE_SPHERES):
+            own.append(b.add_shape_sphere(
+                body, xform=b.shape_transform[src], radius=float(b.shape_scale[src][0]), cfg=shape_cfg,
+                label=f"{foot}_sphere_{MENAGERIE_SPHERES + k}",
+                custom_attributes={"mujoco:geom_priority": int(priority), "mujoco:condim": int(condim)},
+            ))  # fmt: skip
+        out.append(own)
+    return np.asarray(out, dtype=np.int64)
+
+
+def solver_capacity(cfg: G1EnvConfig, foot_spheres: int) -> tuple[int, int]:
+    """(njmax, nconmax) per world: the config's values, or sized for 2 * foot_spheres contacts (4 constraint rows
+    each, pyramidal cone, condim 3) plus joint limits. For the menagerie's 4 spheres on a plane: (80, 24)."""
+    contacts = 2 * foot_spheres * _CONTACTS_PER_SPHERE[cfg.terrain is not None]
+    nconmax = cfg.nconmax if cfg.nconmax is not None else contacts + 16
+    njmax = cfg.njmax if cfg.njmax is not None else 4 * contacts + 48
+    return njmax, nconmax
 
 
 class G1Sim:
@@ -46,21 +181,39 @@ class G1Sim:
         q_des (N, 29) [rad] PD targets; kp, kd, effort_limit (29,) gains [N m/rad, N m s/rad] and limits [N m];
         torque (N, 29) [N m] last substep's PD torque; grf_last/grf_max/grf_mean (N, 2) [N] per-foot vertical force;
         sole_point (N, 2) vec3 [m] sole centre in the foot frame; sole_pos/sole_vel (N, 2) vec3 [m, m/s] world.
+
+    Footwear and surfaces (host side, per world): ``footwear``/``surface`` (N,) names, ``sole_drop`` (N,) [m],
+    ``world_mass`` (N,) [kg], ``foot_shapes`` (N, 2, K) shape indices, ``foot_collision``, ``spheres_per_foot`` K.
     """
 
     def __init__(self, cfg: G1EnvConfig):
         self.cfg = cfg
         self.device = cfg.device
         n = cfg.num_envs
+        self.foot_collision = resolve_foot_collision(cfg)
+        self.spheres_per_foot = spheres_per_foot(self.foot_collision)
         with wp.ScopedDevice(self.device):
-            robot = build_g1_builder(cfg)
+            robot, foot_shapes = build_g1_builder(cfg, self.spheres_per_foot)
             self.bodies_per_world = robot.body_count
             self.body_names = [lbl.rsplit("/", 1)[-1] for lbl in robot.body_label]
             self.foot_body = [self.body_names.index(name) for name in g1_model.FOOT_BODIES]
+            shapes_per_world = robot.shape_count
             scene = newton.ModelBuilder()
             scene.replicate(robot, n)
-            scene.add_ground_plane()
+            if cfg.terrain is None:
+                scene.add_ground_plane()
+            else:
+                heights, half = surfaces.terrain_heights(cfg.terrain, cfg.terrain_size, cfg.seed)
+                scene.add_shape_heightfield(heightfield=newton.Heightfield(
+                    data=heights, nrow=heights.shape[0], ncol=heights.shape[1], hx=half, hy=half))  # fmt: skip
             self.model = scene.finalize(device=self.device)
+            self.foot_shapes = foot_shapes[None] + shapes_per_world * np.arange(n)[:, None, None]
+            self._check_foot_shapes()
+            self.world_mass = self.model.body_mass.numpy().reshape(n, -1).sum(1)
+            self.footwear = ["barefoot"] * n
+            self.surface = cfg.surface_per_world()
+            self.sole_drop = np.zeros(n, dtype=np.float32)
+            self.njmax, self.nconmax = solver_capacity(cfg, self.spheres_per_foot)
             self.solver = newton.solvers.SolverMuJoCo(
                 self.model,
                 solver="newton",
@@ -68,8 +221,8 @@ class G1Sim:
                 cone="pyramidal",
                 iterations=cfg.solver_iterations,
                 ls_iterations=cfg.solver_ls_iterations,
-                njmax=cfg.njmax,
-                nconmax=cfg.nconmax,
+                njmax=self.njmax,
+                nconmax=self.nconmax,
             )
             self.state_0 = self.model.state()
             self.state_1 = self.model.state()
@@ -105,6 +258,124 @@ class G1Sim:
             self.world_mask = wp.zeros(n + 1, dtype=bool)
         self.graph = None
         self._stream = None
+        self._pending: dict[int, str] = {}
+        worlds = np.arange(n)
+        names = cfg.footwear_per_world()
+        if self.foot_collision == "spheres":
+            self.write_footwear(worlds, names, notify=False)
+        elif set(names) != {"barefoot"}:
+            raise ValueError("foot_collision: 'menagerie' is barefoot only; use 'spheres' (or 'auto') for footwear")
+        if self.foot_collision == "spheres" or set(self.surface) != {"flat"} or cfg.terrain is not None:
+            self.write_surfaces(worlds, notify=False)
+            self.notify()
+
+    def _check_foot_shapes(self) -> None:
+        body = self.model.shape_body.numpy()[self.foot_shapes]
+        want = np.asarray(self.foot_body)[None, :, None] + self.bodies_per_world * np.arange(len(body))[:, None, None]
+        if not np.array_equal(body, np.broadcast_to(want, body.shape)):
+            raise RuntimeError("foot sphere shapes are not laid out world by world as expected")
+
+    # ------------------------------------------------------------------------------------------------ footwear
+    def notify(self) -> None:
+        """Push edited shape and body-inertial properties into MuJoCo (every world; unedited ones are unchanged)."""
+        with wp.ScopedDevice(self.device):
+            self.solver.notify_model_changed(
+                newton.ModelFlags.SHAPE_PROPERTIES | newton.ModelFlags.BODY_INERTIAL_PROPERTIES
+            )
+
+    def write_footwear(self, worlds, names, *, notify: bool = True) -> None:
+        """Put footwear ``names[i]`` on world ``worlds[i]``: foot spheres, foot-link inertial, sole point, sole drop,
+        and (sole compliance, mass-dependent solref) that world's contact. Host-side writes, then ``notify``."""
+        worlds = np.asarray(worlds, dtype=np.int64).reshape(-1)
+        if len(names) != len(worlds):
+            raise ValueError(f"write_footwear: {len(names)} names for {len(worlds)} worlds")
+        if self.foot_collision == "menagerie":
+            bad = sorted(set(names) - {"barefoot"})
+            if bad:
+                raise ValueError(f"footwear {bad}: this env has the menagerie's 4 barefoot foot spheres "
+                                 "(foot_collision='menagerie'); build it with foot_collision='spheres' to wear shoes")  # fmt: skip
+            return
+        cfg, m = self.cfg, self.model
+        specs = [footwear_spec(name, cfg.footwear_density, cfg.mjcf) for name in names]
+        xform, scale = m.shape_transform.numpy(), m.shape_scale.numpy()
+        mass, com, inertia = m.body_mass.numpy(), m.body_com.numpy(), m.body_inertia.numpy()
+        sole_point = self.sole_point.numpy()
+        for w, spec in zip(worlds, specs):
+            shapes = self.foot_shapes[w]  # (2, K)
+            xform[shapes, :3] = spec.spheres[..., :3]
+            xform[shapes, 3:] = (0.0, 0.0, 0.0, 1.0)
+            scale[shapes] = 0.0
+            scale[shapes, 0] = spec.spheres[..., 3]
+            bodies = np.asarray(self.foot_body) + w * self.bodies_per_world
+            mass[bodies], com[bodies], inertia[bodies] = spec.mass, spec.com, spec.inertia
+            sole_point[w] = spec.sole_point
+            self.sole_drop[w] = spec.sole_drop
+            self.footwear[w] = spec.name
+        m.shape_transform.assign(xform)
+        m.shape_scale.assign(scale)
+        m.body_mass.assign(mass)
+        m.body_com.assign(com)
+        m.body_inertia.assign(inertia)
+        m.body_inv_mass.assign(np.where(mass > 0, 1.0 / np.maximum(mass, 1e-12), 0.0))
+        m.body_inv_inertia.assign(np.linalg.inv(inertia.astype(np.float64) + 1e-20 * np.eye(3)).astype(np.float32))
+        self.sole_point.assign(sole_point)
+        self.world_mass = mass.reshape(self.cfg.num_envs, -1).sum(1)
+        self.write_surfaces(worlds, notify=False)
+        if notify:
+            self.notify()
+
+    def request_footwear(self, names) -> None:
+        """Queue footwear ``names`` (N,) to be put on each world at its next reset (``apply_pending``)."""
+        if len(names) != self.cfg.num_envs:
+            raise ValueError(f"request_footwear: expected {self.cfg.num_envs} names, got {len(names)}")
+        if self.foot_collision == "menagerie":
+            self.write_footwear(np.arange(len(names)), list(names))  # raises unless all barefoot
+        for name in set(names):
+            footwear_spec(name, self.cfg.footwear_density, self.cfg.mjcf)  # build now: fail early, not at a reset
+        self._pending = {w: name for w, name in enumerate(names) if name != self.footwear[w]}
+
+    @property
+    def footwear_pending(self) -> bool:
+        """Whether some worlds still wait for a footwear switch at their next reset."""
+        return bool(self._pending)
+
+    def apply_pending(self, reset_mask: np.ndarray) -> bool:
+        """Switch the footwear of the worlds in ``reset_mask`` (N,) bool that have a request; True if any changed."""
+        worlds = [w for w in np.flatnonzero(reset_mask) if w in self._pending]
+        if not worlds:
+            return False
+        self.write_footwear(worlds, [self._pending.pop(w) for w in worlds])
+        return True
+
+    # ------------------------------------------------------------------------------------------------ surfaces
+    def write_surfaces(self, worlds, *, notify: bool = True) -> None:
+        """Write each world's surface (``self.surface``; with ``sole_compliance`` in series with its shoe's sole)
+        on its foot spheres: friction, raw solref, solimp."""
+        cfg, m = self.cfg, self.model
+        mu = m.shape_material_mu.numpy()
+        solref, mode, solimp = m.mujoco.solref.numpy(), m.mujoco.solref_mode.numpy(), m.mujoco.geom_solimp.numpy()
+        for w in np.asarray(worlds, dtype=np.int64).reshape(-1):
+            preset = surfaces.get_surface(self.surface[w])
+            load = 0.5 * float(self.world_mass[w])
+            sole = None
+            if cfg.sole_compliance and self.foot_collision == "spheres":
+                sole = footwear_spec(self.footwear[w], cfg.footwear_density, cfg.mjcf).sole
+            ref = surfaces.contact_solref(preset, load, sole)
+            omega = surfaces.natural_frequency(ref)
+            if omega * cfg.sim_dt > 1.0:
+                raise ValueError(f"surface {preset.name!r} (world {w}): contact frequency {omega:.0f} rad/s is too "
+                                 f"stiff for sim_dt={cfg.sim_dt} s (omega * dt must be <= 1)")  # fmt: skip
+            shapes = self.foot_shapes[w].reshape(-1)
+            mu[shapes] = preset.friction
+            solref[shapes] = ref
+            mode[shapes] = SOLREF_MODE_RAW
+            solimp[shapes] = preset.solimp
+        m.shape_material_mu.assign(mu)
+        m.mujoco.solref.assign(solref)
+        m.mujoco.solref_mode.assign(mode)
+        m.mujoco.geom_solimp.assign(solimp)
+        if notify:
+            self.notify()
 
     # ------------------------------------------------------------------------------------------------ stepping
     def _substeps(self) -> None:

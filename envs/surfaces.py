@@ -1,0 +1,300 @@
+"""Floor surfaces as MuJoCo contact presets, and rough outdoor terrains as heightfields.
+
+A surface sets the foot-floor contact of one world: sliding friction, stiffness and damping (MuJoCo ``solref``),
+and impedance (``solimp``). The floor is one shape shared by every world (Newton world -1), so the simulator writes
+these parameters on each world's *foot* spheres. The feet have geom priority 1 over the floor's 0, so MuJoCo takes
+the foot's friction and solimp; for ``solref`` it takes the element-wise minimum of the two geoms when either is in
+direct (negative) form, and a direct foot value is always below the floor's positive default, so the foot wins there
+too (``mujoco_warp._src.collision_core.contact_material_params``).
+
+Stiffness model (indoor floors; † marks an estimate, not a measurement):
+
+* A floor spring ``k`` [N/m] per foot and a damping ratio ``zeta`` become the MuJoCo direct form
+  ``solref = (-k/m, -2 zeta sqrt(k/m))``, with ``m`` the mass one foot carries in double support (half the world's
+  mass, shoes included). MuJoCo's direct form is acceleration-level: every contact row of a foot asks for the same
+  reference acceleration, so a foot on K spheres acts as one spring k (no division by K).
+* Soft layers: ``k = E A / h`` over ``A`` = 75 cm², half the G1's 0.208 m x 0.076 m foot plate (the heel or ball
+  half loaded at touchdown†). E and h are those of ``quietwalk_warp.acoustics.materials`` (carpet pile 0.3 MPa, 8 mm;
+  yoga-mat foam 0.5 MPa, 6 mm; reference ranges 0.1-1 MPa†, 5-10 / 3-15 mm). So on this material data the yoga mat
+  is *stiffer* than the carpet (6.3e5 vs 2.8e5 N/m): the order is concrete > wood > yoga_mat > carpet.
+* Hard floors are stiffer than a 500 Hz step can resolve (concrete indentation 2 E* a ~ 4e9 N/m, the G1's rubber
+  pad ~1e8 N/m). ``concrete`` is therefore the stiffest contact the step resolves well: k = 1.5e6 N/m, i.e.
+  omega = sqrt(k/m) ~ 290 rad/s, omega * dt ~ 0.6 at dt = 2 ms. ``wood`` is a boarded joist floor: about 1 mm
+  deflection per kN† -> 1.0e6 N/m, in series with the across-grain indentation (~1.5e8 N/m, negligible).
+* Damping ratios come from estimated restitution e of a foot-like impactor, zeta = -ln e / sqrt(pi^2 + ln^2 e):
+  concrete e 0.5† (0.22), wood e 0.6† (0.16: boards ring, loss factor 0.01-0.05), carpet e 0.3† (0.36), yoga mat
+  e 0.2† (0.46: viscoelastic foam).
+* Friction (rubber sole on the floor, dry†): concrete 0.8, wood 0.6, carpet 0.7, yoga mat 1.0.
+* MuJoCo's soft contact is not a pure spring: with impedance d (solimp, 0.9-0.95 here), a resting contact sinks
+  only (1 - d) / d^2 * a0 / (k/m) (a0: the unconstrained acceleration), about 5-10 % of the static sink m g / k of a
+  real spring; impacts see the spring k and damping zeta. Stiffness order and ratios carry over to both.
+* ``flat`` is the simulator default the paper's runs use: MuJoCo's solref (0.02 s, 1.0) (omega = 50 rad/s, much
+  softer than any real floor) and the menagerie foot friction 0.6.
+
+Terrains (``TERRAINS``) are one heightfield for all worlds (the robots all start at the origin), seeded, with an
+outdoor contact preset (grass soft; gravel, stone, asphalt).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+SOLIMP_DEFAULT = (0.9, 0.95, 0.001, 0.5, 2.0)
+"""MuJoCo's default impedance (dmin, dmax, width [m], midpoint, power)."""
+LOADED_PATCH_AREA = 75e-4
+"""[m^2] patch a soft layer is loaded over: half the G1 foot plate (est.)."""
+
+
+def damping_ratio_from_restitution(e: float) -> float:
+    """Damping ratio of a linear spring-damper contact with coefficient of restitution ``e`` in (0, 1)."""
+    if not 0.0 < e < 1.0:
+        raise ValueError(f"restitution must lie in (0, 1), got {e}")
+    return -math.log(e) / math.sqrt(math.pi**2 + math.log(e) ** 2)
+
+
+@dataclass(frozen=True)
+class SurfacePreset:
+    """Foot-floor contact of one world.
+
+    Attributes:
+        name: preset name.
+        friction: sliding friction coefficient mu [-] (MuJoCo geom friction[0]).
+        stiffness: floor spring per foot [N/m]; None: use ``solref`` (MuJoCo time-constant form) as is.
+        damping_ratio: zeta [-] of the floor spring (ignored when ``stiffness`` is None).
+        solref: MuJoCo (timeconst [s], dampratio) when ``stiffness`` is None.
+        solimp: MuJoCo impedance (dmin, dmax, width [m], midpoint, power).
+        source: where the numbers come from († = estimate).
+    """
+
+    name: str
+    friction: float
+    stiffness: float | None = None
+    damping_ratio: float = 1.0
+    solref: tuple[float, float] = (0.02, 1.0)
+    solimp: tuple[float, float, float, float, float] = SOLIMP_DEFAULT
+    source: str = ""
+
+    def __post_init__(self):
+        if not (math.isfinite(self.friction) and self.friction > 0):
+            raise ValueError(f"SurfacePreset({self.name}).friction: must be > 0, got {self.friction}")
+        if self.stiffness is not None and not (math.isfinite(self.stiffness) and self.stiffness > 0):
+            raise ValueError(f"SurfacePreset({self.name}).stiffness: must be > 0 [N/m] or None, got {self.stiffness}")
+        if not (math.isfinite(self.damping_ratio) and self.damping_ratio >= 0):
+            raise ValueError(f"SurfacePreset({self.name}).damping_ratio: must be >= 0, got {self.damping_ratio}")
+        if len(self.solref) != 2 or not all(v > 0 for v in self.solref):
+            raise ValueError(f"SurfacePreset({self.name}).solref: expected (timeconst > 0, dampratio > 0)")
+        d0, d1, width, mid, power = self.solimp
+        if not (0 < d0 <= d1 < 1 and width > 0 and 0 < mid < 1 and power >= 1):
+            raise ValueError(f"SurfacePreset({self.name}).solimp: expected 0 < dmin <= dmax < 1, width > 0, "
+                             f"0 < mid < 1, power >= 1; got {self.solimp}")  # fmt: skip
+
+    def spring(self, load_mass: float) -> tuple[float, float] | None:
+        """(k [N/m], c [N s/m]) per foot for a foot carrying ``load_mass`` [kg], or None (time-constant form)."""
+        if self.stiffness is None:
+            return None
+        return self.stiffness, 2.0 * self.damping_ratio * math.sqrt(self.stiffness * load_mass)
+
+
+def spring_solref(k: float, c: float, load_mass: float) -> tuple[float, float]:
+    """MuJoCo direct solref (-k/m, -c/m) for a foot spring k [N/m], damper c [N s/m] carrying ``load_mass`` [kg]."""
+    return -k / load_mass, -max(c, 1e-6) / load_mass
+
+
+def series_spring(k1: float, c1: float, k2: float, c2: float, load_mass: float) -> tuple[float, float]:
+    """Two Kelvin-Voigt elements (floor, sole) in series, as one (k, c) [N/m, N s/m] at the pair's natural frequency
+    sqrt(k_series / load_mass)."""
+    k_series = k1 * k2 / (k1 + k2)
+    omega = math.sqrt(k_series / load_mass)
+    z = 1.0 / (1.0 / complex(k1, omega * c1) + 1.0 / complex(k2, omega * c2))
+    return z.real, max(z.imag, 0.0) / omega
+
+
+def contact_solref(
+    surface: SurfacePreset, load_mass: float, sole: tuple[float, float] | None = None
+) -> tuple[float, float]:
+    """The solref a world's foot spheres get: the surface, optionally in series with a compliant sole (k, c).
+
+    Args:
+        surface: the floor preset.
+        load_mass: mass one foot carries [kg] (half the world's mass).
+        sole: optional sole spring (stiffness [N/m], damping [N s/m]); a ``flat`` (time-constant) floor then counts
+            as rigid and the sole alone sets the contact.
+    """
+    spring = surface.spring(load_mass)
+    if sole is None:
+        return surface.solref if spring is None else spring_solref(*spring, load_mass)
+    if spring is None:
+        return spring_solref(*sole, load_mass)
+    return spring_solref(*series_spring(*spring, *sole, load_mass), load_mass)
+
+
+def natural_frequency(solref: tuple[float, float]) -> float:
+    """[rad/s] undamped natural frequency of a MuJoCo solref (either form, at impedance d = dmax)."""
+    if solref[0] < 0:
+        return math.sqrt(-solref[0])
+    return 1.0 / (solref[0] * solref[1])
+
+
+_R = damping_ratio_from_restitution
+SURFACES: dict[str, SurfacePreset] = {
+    "flat": SurfacePreset("flat", friction=0.6, source="MuJoCo default solref/solimp, menagerie G1 foot friction"),
+    "concrete": SurfacePreset(
+        "concrete", friction=0.8, stiffness=1.5e6, damping_ratio=_R(0.5),
+        source="rigid slab (2 E* a ~ 4e9 N/m): the stiffest contact a 2 ms step resolves (omega dt ~ 0.6); "
+        "e 0.5†, mu 0.8† (rubber on concrete 0.6-0.85)",
+    ),
+    "wood": SurfacePreset(
+        "wood", friction=0.6, stiffness=1.0e6, damping_ratio=_R(0.6),
+        source="boarded joist floor ~1 mm/kN†; e 0.6† (boards ring, eta 0.01-0.05); mu 0.6† (finished hardwood)",
+    ),
+    "yoga_mat": SurfacePreset(
+        "yoga_mat", friction=1.0, stiffness=0.5e6 * LOADED_PATCH_AREA / 0.006, damping_ratio=_R(0.2),
+        source="foam E 0.5 MPa, 6 mm (acoustics.materials; 0.1-1 MPa†, 3-15 mm) over 75 cm²†; e 0.2†; "
+        "mu 1.0† (PVC/TPE)",
+    ),
+    "carpet": SurfacePreset(
+        "carpet", friction=0.7, stiffness=0.3e6 * LOADED_PATCH_AREA / 0.008, damping_ratio=_R(0.3),
+        source="pile E 0.3 MPa, 8 mm (acoustics.materials; 0.1-1 MPa†, 5-10 mm) over 75 cm²†; e 0.3†; "
+        "mu 0.7† (loop pile)",
+    ),
+    # outdoor contact presets (the terrains' floors; usable on flat ground too)
+    "grass": SurfacePreset(
+        "grass", friction=0.45, stiffness=0.2e6 * LOADED_PATCH_AREA / 0.015, damping_ratio=0.6,
+        source="turf: thatch/root layer E 0.2 MPa†, 15 mm† over 75 cm²; zeta 0.6†; mu 0.45† (dry 0.5-0.6, wet 0.3)",
+    ),
+    "gravel": SurfacePreset(
+        "gravel", friction=0.6, stiffness=3.0e5, damping_ratio=0.5,
+        source="loose gravel bed: grains rearrange under the foot, k 3e5 N/m†, zeta 0.5†, mu 0.6†",
+    ),
+    "stone": SurfacePreset(
+        "stone", friction=0.7, stiffness=1.5e6, damping_ratio=_R(0.5),
+        source="granite setts / slabs: rigid, as concrete; mu 0.7† (dry stone)",
+    ),
+    "asphalt": SurfacePreset(
+        "asphalt", friction=0.8, stiffness=1.5e6, damping_ratio=_R(0.45),
+        source="asphalt E 1-10 GPa†: rigid at 500 Hz, as concrete; e 0.45†; mu 0.8† (rubber on dry asphalt 0.7-0.9)",
+    ),
+}  # fmt: skip
+"""Contact presets by name; the paper's floors are concrete, carpet, wood and yoga_mat."""
+
+
+def get_surface(name: str) -> SurfacePreset:
+    """A surface preset by name; unknown names list the known ones."""
+    if name not in SURFACES:
+        raise ValueError(f"unknown surface {name!r}; known: {sorted(SURFACES)}")
+    return SURFACES[name]
+
+
+# ------------------------------------------------------------------------------------------------------ terrains
+@dataclass(frozen=True)
+class TerrainPreset:
+    """A rough outdoor terrain: a seeded heightfield and its contact preset.
+
+    Attributes:
+        name: preset name.
+        kind: generator (``undulating``, ``gravel``, ``cobblestone``, ``slabs``, ``asphalt``).
+        amplitude: height scale [m] (see each generator).
+        wavelength: horizontal scale [m] (undulation wavelength, grain size, stone or slab pitch).
+        cell: heightfield grid spacing [m].
+        surface: contact preset name in :data:`SURFACES`.
+        source: where the numbers come from († = estimate).
+    """
+
+    name: str
+    kind: str
+    amplitude: float
+    wavelength: float
+    cell: float
+    surface: str
+    source: str = ""
+
+
+TERRAINS: dict[str, TerrainPreset] = {
+    "grass": TerrainPreset("grass", "undulating", amplitude=0.015, wavelength=1.5, cell=0.04, surface="grass",
+                           source="lawn: +-1.5 cm over 1.5 m, 3 mm tufts†"),
+    "gravel": TerrainPreset("gravel", "gravel", amplitude=0.008, wavelength=0.03, cell=0.01, surface="gravel",
+                            source="20-40 mm grains: 8 mm rms relief, 3 cm correlation†"),
+    "cobblestone": TerrainPreset("cobblestone", "cobblestone", amplitude=0.012, wavelength=0.12, cell=0.01,
+                                 surface="stone", source="10 cm setts on a 12 cm pitch, 12 mm domes, open joints†"),
+    "stone_slab": TerrainPreset("stone_slab", "slabs", amplitude=0.003, wavelength=0.6, cell=0.01, surface="stone",
+                                source="60 cm slabs, +-3 mm lips, 1 cm joints 3 mm deep†"),
+    "asphalt": TerrainPreset("asphalt", "asphalt", amplitude=0.0015, wavelength=0.02, cell=0.01, surface="asphalt",
+                             source="macrotexture 1.5 mm rms at 2 cm, 5 mm undulation over 3 m†"),
+}  # fmt: skip
+"""Outdoor terrains of the paper's robustness tests (grass, gravel, cobblestone, stone slab, asphalt)."""
+
+SPAWN_RADIUS = 0.35
+"""[m] disc around the origin whose highest point the terrain is shifted to z = 0 (robots start there)."""
+
+
+def get_terrain(name: str) -> TerrainPreset:
+    """A terrain preset by name; unknown names list the known ones."""
+    if name not in TERRAINS:
+        raise ValueError(f"unknown terrain {name!r}; known: {sorted(TERRAINS)}")
+    return TERRAINS[name]
+
+
+def _smooth_noise(rng: np.random.Generator, shape: tuple[int, int], corr_cells: float) -> np.ndarray:
+    """Zero-mean, unit-rms Gaussian noise with a Gaussian correlation of ``corr_cells`` grid cells (FFT filter)."""
+    white = rng.standard_normal(shape)
+    fy = np.fft.fftfreq(shape[0])[:, None]
+    fx = np.fft.rfftfreq(shape[1])[None, :]
+    filt = np.exp(-2.0 * (math.pi * corr_cells) ** 2 * (fx**2 + fy**2))
+    out = np.fft.irfft2(np.fft.rfft2(white) * filt, s=shape)
+    out -= out.mean()
+    return out / max(out.std(), 1e-12)
+
+
+def terrain_heights(name: str, size: float, seed: int = 0) -> tuple[np.ndarray, float]:
+    """Elevations of a terrain over a ``size`` x ``size`` m square centred at the origin.
+
+    Returns:
+        heights: (n, n) float32 [m], row index along y, column along x (MuJoCo/Newton convention), shifted so that
+            the highest point within :data:`SPAWN_RADIUS` of the origin is at z = 0.
+        half_extent: [m] the field spans [-half_extent, half_extent] in x and y.
+    """
+    t = get_terrain(name)
+    if not (math.isfinite(size) and size >= 1.0):
+        raise ValueError(f"terrain_size: must be >= 1 m, got {size}")
+    n = int(round(size / t.cell)) + 1
+    half = 0.5 * (n - 1) * t.cell
+    rng = np.random.default_rng(seed)
+    xs = np.linspace(-half, half, n)
+    x, y = np.meshgrid(xs, xs)  # x varies along columns
+    if t.kind == "undulating":
+        h = np.zeros((n, n))
+        for _ in range(4):  # a few random plane waves around the wavelength
+            ang, lam, phase = rng.uniform(0, math.pi), t.wavelength * rng.uniform(0.7, 1.4), rng.uniform(0, 2 * math.pi)
+            h += np.sin(2 * math.pi * (x * math.cos(ang) + y * math.sin(ang)) / lam + phase)
+        h *= t.amplitude / max(np.abs(h).max(), 1e-12)
+        h += 0.003 * _smooth_noise(rng, (n, n), 1.0)  # tufts
+    elif t.kind == "gravel":
+        h = t.amplitude * _smooth_noise(rng, (n, n), t.wavelength / t.cell / 2.0)
+    elif t.kind == "cobblestone":
+        pitch, stone = t.wavelength, t.wavelength - 0.02
+        row = np.floor(y / pitch)
+        xo = x + 0.5 * pitch * (row % 2)  # running bond
+        col = np.floor(xo / pitch)
+        u, v = xo - (col + 0.5) * pitch, y - (row + 0.5) * pitch
+        r2 = (u**2 + v**2) / (0.5 * stone) ** 2
+        offset = rng.uniform(-0.003, 0.003, size=(4096,))[((row * 131 + col * 17) % 4096).astype(int)]
+        inside = (np.abs(u) < 0.5 * stone) & (np.abs(v) < 0.5 * stone)
+        h = np.where(inside, t.amplitude * np.sqrt(np.clip(1.0 - 0.5 * r2, 0.0, 1.0)) + offset, 0.0)
+    elif t.kind == "slabs":
+        pitch = t.wavelength
+        row, col = np.floor(y / pitch), np.floor(x / pitch)
+        offset = rng.uniform(-t.amplitude, t.amplitude, size=(4096,))[((row * 131 + col * 17) % 4096).astype(int)]
+        joint = (np.abs(x - np.round(x / pitch) * pitch) < 0.005) | (np.abs(y - np.round(y / pitch) * pitch) < 0.005)
+        h = np.where(joint, -t.amplitude - 0.003, offset)
+    elif t.kind == "asphalt":
+        h = t.amplitude * _smooth_noise(rng, (n, n), t.wavelength / t.cell / 2.0)
+        ang = rng.uniform(0, math.pi)
+        h += 0.005 * np.sin(2 * math.pi * (x * math.cos(ang) + y * math.sin(ang)) / 3.0 + rng.uniform(0, 6.3))
+    else:  # pragma: no cover - presets are fixed
+        raise ValueError(f"terrain {name!r}: unknown kind {t.kind!r}")
+    h -= h[x**2 + y**2 <= SPAWN_RADIUS**2].max()
+    return h.astype(np.float32), float(half)
+
