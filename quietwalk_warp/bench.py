@@ -110,9 +110,10 @@ def run_bench(device: str, num_envs: list[int], seconds: float = 3.0, what: str 
         for n in num_envs:
             out["results"].append(bench_env(device, n, seconds))
     if what in ("kernels", "all"):
+        from .envs.g1_model import foot_chains
         from .kernels.bench_kernels import bench_kernels
 
-        out["kernels"] = bench_kernels(device, sizes=tuple(num_envs))
+        out["kernels"] = bench_kernels(device, sizes=tuple(num_envs), chains=foot_chains())
     return out
 
 

@@ -54,7 +54,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 _COMMAND_MODULES: list[str] = ["quietwalk_warp.rl.commands", "quietwalk_warp.assets.commands",
                                 "quietwalk_warp.acoustics.commands",
-                                "quietwalk_warp.grf.collect"]
+                                "quietwalk_warp.grf.collect",
+                                "quietwalk_warp.grf.commands"]
 
 
 def main(argv: list[str] | None = None) -> int:

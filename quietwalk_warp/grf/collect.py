@@ -31,6 +31,12 @@ MODE_COMMANDS = {
     "turn": ((0.0, 0.0), (0.0, 0.0), (0.5, 1.0)),
     "mixed": ((-0.6, 1.3), (-0.4, 0.4), (-0.8, 0.8)),
 }
+SCRIPTED_MODES = {
+    # scripted stand-in modes (no walking policy): (hip-roll amplitude, squat amplitude, arm amplitude) ranges
+    "sway": ((0.15, 0.4), (0.0, 0.1), (0.0, 0.5)),
+    "squat": ((0.0, 0.1), (0.3, 0.7), (0.0, 0.5)),
+    "mixed": ((0.0, 0.4), (0.0, 0.7), (0.0, 1.0)),
+}
 FIELDS = ("q", "qd", "qdd", "base_ang_vel", "projected_gravity", "grf", "contact", "command", "tau")
 
 
@@ -38,13 +44,14 @@ class SwayController:
     """Scripted stand-in for a walking policy (offset actions): smooth random weight shifts (hip/ankle roll),
     squats (hip/knee/ankle pitch) and arm swings, different per world. Keeps both feet down; no gait."""
 
-    def __init__(self, num_envs: int, seed: int, device):
+    def __init__(self, num_envs: int, seed: int, device, mode: str = "mixed"):
         g = torch.Generator().manual_seed(seed)
         r = lambda lo, hi: (lo + (hi - lo) * torch.rand(num_envs, generator=g)).to(device)  # noqa: E731
+        roll, squat, arm = SCRIPTED_MODES[mode]
         self.freq = r(0.3, 1.2)  # [Hz]
-        self.roll = r(0.0, 0.35)  # hip-roll amplitude [unit actions]
-        self.squat = r(0.0, 0.6)
-        self.arm = r(0.0, 1.0)
+        self.roll = r(*roll)  # hip-roll amplitude [unit actions]
+        self.squat = r(*squat)
+        self.arm = r(*arm)
         self.phase = r(0.0, 2 * math.pi)
         self.t = 0.0
         self.dt = 0.02
@@ -66,7 +73,7 @@ class SwayController:
         return a
 
 
-def collect(out: str | Path, *, policy: str | None = None, modes=("forward", "lateral", "backward", "turn", "mixed"),
+def collect(out: str | Path, *, policy: str | None = None, modes=None,
             num_envs: int = 8, seconds: float = 20.0, device: str = "cpu", seed: int = 0, footwear=("barefoot",),
             test_modes_seed_offset: int = 1000, test_sessions_per_mode: int = 1, verbose: bool = True) -> Path:  # fmt: skip
     """Record ``num_envs`` worlds x ``seconds`` per motion mode into ``out`` (.h5), plus held-out test sessions
@@ -76,9 +83,12 @@ def collect(out: str | Path, *, policy: str | None = None, modes=("forward", "la
     from .data import DatasetWriter
     from .insole import InsoleModel, simulate_insole
 
-    unknown = set(modes) - set(MODE_COMMANDS)
+    known = MODE_COMMANDS if policy else SCRIPTED_MODES
+    modes = tuple(modes or known)
+    unknown = set(modes) - set(known)
     if unknown:
-        raise ValueError(f"modes: unknown {sorted(unknown)}; known: {sorted(MODE_COMMANDS)}")
+        what = "with a policy" if policy else "for the scripted controller (no --policy)"
+        raise ValueError(f"modes: unknown {sorted(unknown)} {what}; known: {sorted(known)}")
     if seconds <= 0.2 or num_envs < 1:
         raise ValueError("seconds must exceed 0.2 and num_envs be >= 1")
     if policy:
@@ -92,7 +102,7 @@ def collect(out: str | Path, *, policy: str | None = None, modes=("forward", "la
     insole = InsoleModel()
     rng = np.random.default_rng(seed)
     meta = {"source": "simulation", "controller": controller, "insole": insole.to_dict(),
-            "motion_modes": list(MODE_COMMANDS), "simulator": "quietwalk_warp G1Env (Newton SolverMuJoCo)",
+            "motion_modes": list(known), "simulator": "quietwalk_warp G1Env (Newton SolverMuJoCo)",
             "grf_label": "mean vertical force over the 10 physics substeps of each 50 Hz step"}  # fmt: skip
     writer = DatasetWriter(out, meta)
     t0 = time.perf_counter()
@@ -108,7 +118,7 @@ def collect(out: str | Path, *, policy: str | None = None, modes=("forward", "la
                 env.cfg.commands.fixed = None
                 env.commands.copy_(torch.as_tensor(cmd, device=env.device))
                 env._command_timer.fill_(1e9)  # hold the session's command
-                ctrl = act if act is not None else SwayController(worlds, n_sessions_seed + mi, env.device)
+                ctrl = act if act is not None else SwayController(worlds, n_sessions_seed + mi, env.device, mode)
                 rows = _rollout(env, ctrl, int(round(seconds / env.dt)))
                 for w, segment in _sessions(rows, worlds):
                     grf_insole, cells = simulate_insole(segment["grf"], rng, insole)
@@ -128,6 +138,8 @@ def collect(out: str | Path, *, policy: str | None = None, modes=("forward", "la
 
 def _mode_commands(mode: str, n: int, rng: np.random.Generator) -> np.ndarray:
     out = np.zeros((n, 3), dtype=np.float32)
+    if mode not in MODE_COMMANDS:  # scripted modes stand in place
+        return out
     for i, (lo, hi) in enumerate(MODE_COMMANDS[mode]):
         v = rng.uniform(lo, hi, size=n)
         if mode in ("lateral", "turn") and i in (1, 2):
@@ -168,7 +180,7 @@ def _sessions(rows: dict[str, np.ndarray], worlds: int, min_steps: int = 25):
 
 
 def main(args) -> int:
-    path = collect(args.out, policy=args.policy, modes=tuple(args.modes), num_envs=args.num_envs, seconds=args.seconds,
+    path = collect(args.out, policy=args.policy, modes=args.modes, num_envs=args.num_envs, seconds=args.seconds,
                    device=args.device, seed=args.seed, footwear=tuple(args.footwear))  # fmt: skip
     from .data import load_dataset
 
@@ -182,7 +194,8 @@ def register(sub) -> None:
     p = sub.add_parser("collect", help="record a GRF dataset from simulator rollouts (policy or scripted controller)")
     p.add_argument("out", help="output .h5")
     p.add_argument("--policy", default=None, help="walking policy (checkpoint or TorchScript export); default scripted")
-    p.add_argument("--modes", nargs="+", default=["forward", "lateral", "backward", "turn", "mixed"])
+    p.add_argument("--modes", nargs="+", default=None,
+                   help="with --policy: forward lateral backward turn mixed (default all); scripted: sway squat mixed")
     p.add_argument("--num-envs", type=int, default=8)
     p.add_argument("--seconds", type=float, default=20.0, help="seconds per mode")
     p.add_argument("--device", default="cpu")
