@@ -128,9 +128,11 @@ def format_table(results: dict[str, EvalResult], *, per_mode: bool = True) -> st
     return "\n".join(lines)
 
 
-def plot_predictions(results: dict[str, EvalResult], out_dir: str | Path, *, seconds: float = 6.0) -> list[Path]:
-    """Predicted-vs-measured plots: per test session a time series (first ``seconds``) of both feet with every
-    config overlaid, and per config a scatter of prediction vs measurement. Returns the written PNG paths."""
+def plot_predictions(
+    results: dict[str, EvalResult], out_dir: str | Path, *, seconds: float = 6.0, max_sessions: int = 8
+) -> list[Path]:
+    """Predicted-vs-measured plots: for the first ``max_sessions`` test sessions a time series (first ``seconds``) of
+    both feet with every config overlaid, and per config a scatter of prediction vs measurement. Returns the PNGs."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -141,7 +143,7 @@ def plot_predictions(results: dict[str, EvalResult], out_dir: str | Path, *, sec
     written = []
     first = next(iter(results.values()))
     steps = int(seconds * RATE_HZ)
-    for sid in dict.fromkeys(first.session.tolist()):
+    for sid in list(dict.fromkeys(first.session.tolist()))[:max_sessions]:
         mask = first.session == sid
         fig, axes = plt.subplots(2, 1, figsize=(10, 5.5), sharex=True)
         t = np.arange(int(mask.sum()))[:steps] / RATE_HZ
