@@ -37,6 +37,18 @@ def rollout_metrics(arrays: dict, dt: float, total_mass: float) -> dict:
     }  # fmt: skip
 
 
+def grf_prediction_metrics(arrays: dict) -> dict:
+    """RMSE / MAE / R^2 per foot of the PINN's prediction against the simulator's mean-over-substeps GRF."""
+    pred, true = arrays["grf_pred"][5:], arrays["grf_mean"][5:]  # skip the first frames: the history fills up
+    out = {}
+    for f, name in enumerate(("left", "right")):
+        e = pred[..., f] - true[..., f]
+        var = float(((true[..., f] - true[..., f].mean()) ** 2).sum())
+        out[name] = {"rmse_N": float(np.sqrt((e**2).mean())), "mae_N": float(np.abs(e).mean()),
+                     "r2": float(1 - (e**2).sum() / var) if var > 0 else float("nan")}  # fmt: skip
+    return out
+
+
 def plot_grf(arrays: dict, dt: float, path: Path, title: str) -> Path:
     import matplotlib
 
@@ -83,6 +95,11 @@ def main(args) -> int:
     else:
         cfg = g1_stand(num_envs=args.num_envs, device=args.device, seed=args.seed)
         mode = "zero-action hold of the default pose (no shipped policy found)"
+    predictor, grf_path = None, Path(args.grf_model) if args.grf_model else MODELS / "grf_pinn_c1.pt"
+    if args.grf_model or grf_path.is_file():
+        from .grf.predictor import GRFPredictor
+
+        predictor = GRFPredictor.from_checkpoint(grf_path, cfg.device)
     print(f"quietwalk demo: {cfg.num_envs} worlds on {cfg.device}, {args.seconds} s, {mode}")
     t0 = time.perf_counter()
     env = G1Env(cfg)
@@ -95,14 +112,24 @@ def main(args) -> int:
         for _ in range(steps):
             actions = policy(obs["policy"]) if policy is not None else torch.zeros(env.num_envs, env.num_actions)
             obs, _, _, _ = env.step(actions)
-            rec.record()
+            rec.record(grf_pred=predictor.predict(env.proprio_history) if predictor is not None else None)
     wall = time.perf_counter() - t0
     arrays = rec.arrays()
     mass = float(env.sim.model.body_mass.numpy().sum() / env.num_envs)
     metrics = rollout_metrics(arrays, env.dt, mass)
     metrics.update(mode=mode, device=cfg.device, wall_s=round(wall, 2), steps_per_s=round(steps * env.num_envs / wall, 1),
                    total_mass_kg=mass, falls=int(env._log["Episode_Termination/fall"] > 0))
+    if predictor is not None:
+        metrics["grf_predictor"] = {"model": grf_path.name, **grf_prediction_metrics(arrays)}
     rec.save(out / "demo.rollout.npz")
+    if not args.no_html:
+        try:
+            from .viz.meshcat_viewer import write_rollout_html
+
+            write_rollout_html(arrays, out / "demo.html")
+            print(f"  wrote {out / 'demo.html'} (meshcat recording; open it in a browser)")
+        except ImportError as e:  # the viewer is optional for the demo
+            print(f"  (no HTML: {e})")
     plot_grf(arrays, env.dt, out / "grf.png", f"G1 per-foot vertical GRF, world 0 — {mode}")
     atomic_write_json(out / "metrics.json", metrics)
     print(json.dumps(metrics, indent=2))

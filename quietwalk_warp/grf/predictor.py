@@ -96,7 +96,17 @@ class GRFPredictor:
             self._static_out = self._forward(self._static_in)
 
     def predict(self, history: torch.Tensor) -> torch.Tensor:
-        """Per-foot vertical GRF (N, 2) [N] of the last frame of each history window (N, H, 93)."""
+        """Per-foot vertical GRF (N, 2) [N] of the last frame of each history window (N, H, 93).
+
+        Works inside ``torch.inference_mode()`` too (rsl-rl's rollouts run there): the dynamics need autograd, so
+        the forward leaves inference mode locally and reads an ordinary copy of an inference-mode input.
+        """
+        if torch.is_inference_mode_enabled():
+            with torch.inference_mode(False):
+                return self._predict(history.clone() if history.is_inference() else history).clone()
+        return self._predict(history)
+
+    def _predict(self, history: torch.Tensor) -> torch.Tensor:
         self._check(history)
         if self._shape is None:
             self._shape = tuple(history.shape)
