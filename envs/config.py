@@ -89,13 +89,13 @@ class G1EnvConfig:
     action_clip: float = 5.0  # actions clipped to [-clip, clip] before scaling
     gains: str = "quietwalk"  # PD gain preset (envs.g1_model.GAIN_PRESETS)
     footwear: tuple[str, ...] = ("barefoot",)  # per-world footwear names (assets.footwear presets), cycled
-    footwear_mix: dict[str, float] | None = None  # {name: share}: worlds split in these proportions (overrides footwear)
+    footwear_mix: dict[str, float] | None = None  # {name: share}: worlds split in proportion (overrides footwear)
     footwear_density: str = "unified"  # foot+shoe mass model: "unified" (paper) or "per_material" (assets.footwear)
     foot_collision: str = "auto"  # "menagerie" (4 spheres, barefoot only), "spheres" (8 per foot, any footwear), "auto"
     sole_compliance: bool = False  # shoe sole spring in series with the floor (beyond the paper; off by default)
     surface: tuple[str, ...] = ("flat",)  # per-world surface presets (envs.surfaces.SURFACES), cycled over the worlds
     terrain: str | None = None  # rough terrain for all worlds (envs.surfaces.TERRAINS), replacing the ground plane
-    terrain_size: float = 20.0  # [m] side of the square terrain heightfield, centred at the origin
+    terrain_size: float = 10.0  # [m] side of the square terrain heightfield at the origin (~0.5 GB per 1e6 cells)
     reset_joint_noise: float = 0.1  # [rad] uniform half-width around the default pose at reset
     reset_yaw: bool = True  # random initial heading
     termination_height: float = 0.45  # [m] pelvis below this ends the episode (fall)
@@ -198,8 +198,9 @@ class G1EnvConfig:
             if self.terrain not in TERRAINS:
                 raise ValueError(f"terrain: unknown terrain {self.terrain!r}; known: {sorted(TERRAINS)}")
             if tuple(self.surface) != ("flat",):
+                preset = TERRAINS[self.terrain].surface
                 raise ValueError(f"surface: leave it at ('flat',) with a terrain (terrain {self.terrain!r} sets the "
-                                 f"contact preset {TERRAINS[self.terrain].surface!r}); got {self.surface!r}")  # fmt: skip
+                                 f"contact preset {preset!r}); got {self.surface!r}")  # fmt: skip
         _positive_float(self.terrain_size, "terrain_size")
         if self.terrain_size < 1.0:
             raise ValueError(f"terrain_size: must be >= 1 m, got {self.terrain_size}")

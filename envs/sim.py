@@ -162,6 +162,13 @@ def _foot_spheres(b: newton.ModelBuilder, count: int) -> np.ndarray:
                 custom_attributes={"mujoco:geom_priority": int(priority), "mujoco:condim": int(condim)},
             ))  # fmt: skip
         out.append(own)
+    # no self-collisions (as add_mjcf(enable_self_collisions=False) does for the imported shapes)
+    colliding = [i for i in range(b.shape_count) if b.shape_flags[i] & int(newton.ShapeFlags.COLLIDE_SHAPES)]
+    added = {i for foot in out for i in foot[MENAGERIE_SPHERES:]}
+    for a, i in enumerate(colliding):
+        for j in colliding[a + 1 :]:
+            if i in added or j in added:
+                b.add_shape_collision_filter_pair(i, j)
     return np.asarray(out, dtype=np.int64)
 
 
@@ -292,8 +299,8 @@ class G1Sim:
         if self.foot_collision == "menagerie":
             bad = sorted(set(names) - {"barefoot"})
             if bad:
-                raise ValueError(f"footwear {bad}: this env has the menagerie's 4 barefoot foot spheres "
-                                 "(foot_collision='menagerie'); build it with foot_collision='spheres' to wear shoes")  # fmt: skip
+                why = "(foot_collision='menagerie'); build it with foot_collision='spheres' for shoes"
+                raise ValueError(f"footwear {bad}: this env has the menagerie's 4 barefoot foot spheres {why}")
             return
         cfg, m = self.cfg, self.model
         specs = [footwear_spec(name, cfg.footwear_density, cfg.mjcf) for name in names]

@@ -21,9 +21,11 @@ Stiffness model (indoor floors; † marks an estimate, not a measurement):
   pad ~1e8 N/m). ``concrete`` is therefore the stiffest contact the step resolves well: k = 1.5e6 N/m, i.e.
   omega = sqrt(k/m) ~ 290 rad/s, omega * dt ~ 0.6 at dt = 2 ms. ``wood`` is a boarded joist floor: about 1 mm
   deflection per kN† -> 1.0e6 N/m, in series with the across-grain indentation (~1.5e8 N/m, negligible).
-* Damping ratios come from estimated restitution e of a foot-like impactor, zeta = -ln e / sqrt(pi^2 + ln^2 e):
-  concrete e 0.5† (0.22), wood e 0.6† (0.16: boards ring, loss factor 0.01-0.05), carpet e 0.3† (0.36), yoga mat
-  e 0.2† (0.46: viscoelastic foam).
+* The damping ratio is the foot-floor contact's, dominated by the robot side (rubber pad, leg): near critical, like
+  MuJoCo's default dampratio 1. Hard floors get 0.7, the lowest at which a PD-held G1 stands without contact chatter
+  at dt = 2 ms (measured: at 0.2-0.5 the vertical GRF rattles by ~10 % of m g; carpet needs >= 0.5); the soft layers
+  get more, for their foam/pile losses (loss factor 0.3-0.4) and crushing: carpet 0.9, yoga mat 1.0. Structural
+  ringing of a wood floor is acoustics (``quietwalk_warp.acoustics``), not contact mechanics at 500 Hz.
 * Friction (rubber sole on the floor, dry†): concrete 0.8, wood 0.6, carpet 0.7, yoga mat 1.0.
 * MuJoCo's soft contact is not a pure spring: with impedance d (solimp, 0.9-0.95 here), a resting contact sinks
   only (1 - d) / d^2 * a0 / (k/m) (a0: the unconstrained acceleration), about 5-10 % of the static sink m g / k of a
@@ -32,7 +34,9 @@ Stiffness model (indoor floors; † marks an estimate, not a measurement):
   softer than any real floor) and the menagerie foot friction 0.6.
 
 Terrains (``TERRAINS``) are one heightfield for all worlds (the robots all start at the origin), seeded, with an
-outdoor contact preset (grass soft; gravel, stone, asphalt).
+outdoor contact preset (grass soft; gravel, stone, asphalt). The field is ``terrain_size`` wide: a robot that walks
+off it falls (its episode ends). Cost: (size / cell)^2 cells; Newton's ``finalize`` meshes the field and needs about
+0.5 GB of host memory per million cells (1 cm gravel or cobblestone: 10 m -> 1 M cells; 20 m -> 4 GB).
 """
 
 from __future__ import annotations
@@ -46,13 +50,10 @@ SOLIMP_DEFAULT = (0.9, 0.95, 0.001, 0.5, 2.0)
 """MuJoCo's default impedance (dmin, dmax, width [m], midpoint, power)."""
 LOADED_PATCH_AREA = 75e-4
 """[m^2] patch a soft layer is loaded over: half the G1 foot plate (est.)."""
-
-
-def damping_ratio_from_restitution(e: float) -> float:
-    """Damping ratio of a linear spring-damper contact with coefficient of restitution ``e`` in (0, 1)."""
-    if not 0.0 < e < 1.0:
-        raise ValueError(f"restitution must lie in (0, 1), got {e}")
-    return -math.log(e) / math.sqrt(math.pi**2 + math.log(e) ** 2)
+MIN_DAMPING_RATIO = 0.7
+"""Floor on the damping ratio of a spring contact: below it a PD-held G1 chatters at dt = 2 ms (measured). It lifts
+the sole estimates of ``assets.footwear.SOLE_CONTACT_ESTIMATES`` (zeta 0.3 for a 2 kg heel-strike mass, ~0.1 for
+the half-robot load mass used here)."""
 
 
 @dataclass(frozen=True)
@@ -122,13 +123,17 @@ def contact_solref(
         load_mass: mass one foot carries [kg] (half the world's mass).
         sole: optional sole spring (stiffness [N/m], damping [N s/m]); a ``flat`` (time-constant) floor then counts
             as rigid and the sole alone sets the contact.
+
+    Spring contacts get at least :data:`MIN_DAMPING_RATIO`.
     """
     spring = surface.spring(load_mass)
     if sole is None:
-        return surface.solref if spring is None else spring_solref(*spring, load_mass)
-    if spring is None:
-        return spring_solref(*sole, load_mass)
-    return spring_solref(*series_spring(*spring, *sole, load_mass), load_mass)
+        if spring is None:
+            return surface.solref
+    else:
+        spring = sole if spring is None else series_spring(*spring, *sole, load_mass)
+    k, c = spring
+    return spring_solref(k, max(c, 2.0 * MIN_DAMPING_RATIO * math.sqrt(k * load_mass)), load_mass)
 
 
 def natural_frequency(solref: tuple[float, float]) -> float:
@@ -138,44 +143,44 @@ def natural_frequency(solref: tuple[float, float]) -> float:
     return 1.0 / (solref[0] * solref[1])
 
 
-_R = damping_ratio_from_restitution
 SURFACES: dict[str, SurfacePreset] = {
     "flat": SurfacePreset("flat", friction=0.6, source="MuJoCo default solref/solimp, menagerie G1 foot friction"),
     "concrete": SurfacePreset(
-        "concrete", friction=0.8, stiffness=1.5e6, damping_ratio=_R(0.5),
+        "concrete", friction=0.8, stiffness=1.5e6, damping_ratio=0.7,
         source="rigid slab (2 E* a ~ 4e9 N/m): the stiffest contact a 2 ms step resolves (omega dt ~ 0.6); "
-        "e 0.5†, mu 0.8† (rubber on concrete 0.6-0.85)",
+        "mu 0.8† (rubber on concrete 0.6-0.85)",
     ),
     "wood": SurfacePreset(
-        "wood", friction=0.6, stiffness=1.0e6, damping_ratio=_R(0.6),
-        source="boarded joist floor ~1 mm/kN†; e 0.6† (boards ring, eta 0.01-0.05); mu 0.6† (finished hardwood)",
+        "wood", friction=0.6, stiffness=1.0e6, damping_ratio=0.7,
+        source="boarded joist floor ~1 mm/kN†; mu 0.6† (finished hardwood)",
     ),
     "yoga_mat": SurfacePreset(
-        "yoga_mat", friction=1.0, stiffness=0.5e6 * LOADED_PATCH_AREA / 0.006, damping_ratio=_R(0.2),
-        source="foam E 0.5 MPa, 6 mm (acoustics.materials; 0.1-1 MPa†, 3-15 mm) over 75 cm²†; e 0.2†; "
-        "mu 1.0† (PVC/TPE)",
+        "yoga_mat", friction=1.0, stiffness=0.5e6 * LOADED_PATCH_AREA / 0.006, damping_ratio=1.0,
+        source="foam E 0.5 MPa, 6 mm (acoustics.materials; 0.1-1 MPa†, 3-15 mm) over 75 cm²†; "
+        "zeta 1.0† (eta 0.4); mu 1.0† (PVC/TPE)",
     ),
     "carpet": SurfacePreset(
-        "carpet", friction=0.7, stiffness=0.3e6 * LOADED_PATCH_AREA / 0.008, damping_ratio=_R(0.3),
-        source="pile E 0.3 MPa, 8 mm (acoustics.materials; 0.1-1 MPa†, 5-10 mm) over 75 cm²†; e 0.3†; "
-        "mu 0.7† (loop pile)",
+        "carpet", friction=0.7, stiffness=0.3e6 * LOADED_PATCH_AREA / 0.008, damping_ratio=0.9,
+        source="pile E 0.3 MPa, 8 mm (acoustics.materials; 0.1-1 MPa†, 5-10 mm) over 75 cm²†; "
+        "zeta 0.9† (eta 0.3); mu 0.7† (loop pile)",
     ),
     # outdoor contact presets (the terrains' floors; usable on flat ground too)
     "grass": SurfacePreset(
-        "grass", friction=0.45, stiffness=0.2e6 * LOADED_PATCH_AREA / 0.015, damping_ratio=0.6,
-        source="turf: thatch/root layer E 0.2 MPa†, 15 mm† over 75 cm²; zeta 0.6†; mu 0.45† (dry 0.5-0.6, wet 0.3)",
+        "grass", friction=0.45, stiffness=0.2e6 * LOADED_PATCH_AREA / 0.015, damping_ratio=1.0,
+        source="turf: thatch/root layer E 0.2 MPa†, 15 mm† over 75 cm²; zeta 1.0†; "
+        "mu 0.45† (dry 0.5-0.6, wet 0.3)",
     ),
     "gravel": SurfacePreset(
-        "gravel", friction=0.6, stiffness=3.0e5, damping_ratio=0.5,
-        source="loose gravel bed: grains rearrange under the foot, k 3e5 N/m†, zeta 0.5†, mu 0.6†",
+        "gravel", friction=0.6, stiffness=3.0e5, damping_ratio=1.0,
+        source="loose gravel bed: grains rearrange under the foot, k 3e5 N/m†, zeta 1.0† (dissipative), mu 0.6†",
     ),
     "stone": SurfacePreset(
-        "stone", friction=0.7, stiffness=1.5e6, damping_ratio=_R(0.5),
+        "stone", friction=0.7, stiffness=1.5e6, damping_ratio=0.7,
         source="granite setts / slabs: rigid, as concrete; mu 0.7† (dry stone)",
     ),
     "asphalt": SurfacePreset(
-        "asphalt", friction=0.8, stiffness=1.5e6, damping_ratio=_R(0.45),
-        source="asphalt E 1-10 GPa†: rigid at 500 Hz, as concrete; e 0.45†; mu 0.8† (rubber on dry asphalt 0.7-0.9)",
+        "asphalt", friction=0.8, stiffness=1.5e6, damping_ratio=0.7,
+        source="asphalt E 1-10 GPa†: rigid at 500 Hz, as concrete; mu 0.8† (rubber on dry asphalt 0.7-0.9)",
     ),
 }  # fmt: skip
 """Contact presets by name; the paper's floors are concrete, carpet, wood and yoga_mat."""
@@ -219,10 +224,10 @@ TERRAINS: dict[str, TerrainPreset] = {
                             source="20-40 mm grains: 8 mm rms relief, 3 cm correlation†"),
     "cobblestone": TerrainPreset("cobblestone", "cobblestone", amplitude=0.012, wavelength=0.12, cell=0.01,
                                  surface="stone", source="10 cm setts on a 12 cm pitch, 12 mm domes, open joints†"),
-    "stone_slab": TerrainPreset("stone_slab", "slabs", amplitude=0.003, wavelength=0.6, cell=0.01, surface="stone",
-                                source="60 cm slabs, +-3 mm lips, 1 cm joints 3 mm deep†"),
-    "asphalt": TerrainPreset("asphalt", "asphalt", amplitude=0.0015, wavelength=0.02, cell=0.01, surface="asphalt",
-                             source="macrotexture 1.5 mm rms at 2 cm, 5 mm undulation over 3 m†"),
+    "stone_slab": TerrainPreset("stone_slab", "slabs", amplitude=0.003, wavelength=0.6, cell=0.02, surface="stone",
+                                source="60 cm slabs, +-3 mm lips, 2 cm joints 3 mm deep†"),
+    "asphalt": TerrainPreset("asphalt", "asphalt", amplitude=0.0015, wavelength=0.04, cell=0.02, surface="asphalt",
+                             source="texture 1.5 mm rms at 4 cm, 5 mm undulation over 3 m†"),
 }  # fmt: skip
 """Outdoor terrains of the paper's robustness tests (grass, gravel, cobblestone, stone slab, asphalt)."""
 
@@ -287,7 +292,8 @@ def terrain_heights(name: str, size: float, seed: int = 0) -> tuple[np.ndarray, 
         pitch = t.wavelength
         row, col = np.floor(y / pitch), np.floor(x / pitch)
         offset = rng.uniform(-t.amplitude, t.amplitude, size=(4096,))[((row * 131 + col * 17) % 4096).astype(int)]
-        joint = (np.abs(x - np.round(x / pitch) * pitch) < 0.005) | (np.abs(y - np.round(y / pitch) * pitch) < 0.005)
+        gap = 0.5 * t.cell + 1e-9
+        joint = (np.abs(x - np.round(x / pitch) * pitch) < gap) | (np.abs(y - np.round(y / pitch) * pitch) < gap)
         h = np.where(joint, -t.amplitude - 0.003, offset)
     elif t.kind == "asphalt":
         h = t.amplitude * _smooth_noise(rng, (n, n), t.wavelength / t.cell / 2.0)

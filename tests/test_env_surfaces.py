@@ -1,0 +1,149 @@
+"""Surfaces (contact presets per world) and rough terrains (heightfields) of the vectorized G1 env."""
+
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from quietwalk_warp.envs import surfaces
+from quietwalk_warp.envs.config import G1EnvConfig, g1_stand
+from quietwalk_warp.envs.g1 import G1Env
+
+G = 9.81
+FLOORS = ("flat", "concrete", "wood", "yoga_mat", "carpet")
+
+
+@pytest.fixture(scope="module")
+def floor_env():
+    return G1Env(g1_stand(num_envs=len(FLOORS), surface=FLOORS, foot_collision="spheres"))
+
+
+def test_presets_reach_mujoco_per_world_and_win_the_mix(floor_env):
+    env = floor_env
+    assert env.surface == list(FLOORS)
+    mj = env.sim.solver.mjw_model
+    k = env.sim.spheres_per_foot
+    for w, name in enumerate(FLOORS):
+        p = surfaces.SURFACES[name]
+        ref = surfaces.contact_solref(p, 0.5 * env.sim.world_mass[w])
+        feet = slice(1, 1 + 2 * k)  # geom 0 is the ground plane
+        np.testing.assert_allclose(mj.geom_friction.numpy()[w, feet, 0], p.friction, rtol=1e-6)
+        np.testing.assert_allclose(mj.geom_solref.numpy()[w, feet], np.tile(ref, (2 * k, 1)), rtol=1e-5)
+        np.testing.assert_allclose(mj.geom_solimp.numpy()[w, feet], np.tile(p.solimp, (2 * k, 1)), rtol=1e-6)
+    # the shared ground keeps MuJoCo's defaults; the contacts MuJoCo builds carry the feet's values
+    np.testing.assert_allclose(mj.geom_solref.numpy()[:, 0], [[0.02, 1.0]] * len(FLOORS))
+    env.reset()
+    env.step(torch.zeros(env.num_envs, 29))
+    d = env.sim.solver.mjw_data
+    nc = int(d.nacon.numpy()[0])
+    world = d.contact.worldid.numpy()[:nc]
+    assert np.bincount(world, minlength=len(FLOORS)).tolist() == [2 * k] * len(FLOORS)  # no foot-foot pairs
+    for w, name in enumerate(FLOORS):
+        ref = surfaces.contact_solref(surfaces.SURFACES[name], 0.5 * env.sim.world_mass[w])
+        np.testing.assert_allclose(d.contact.solref.numpy()[:nc][world == w], np.tile(ref, (2 * k, 1)), rtol=1e-5)
+        np.testing.assert_allclose(d.contact.friction.numpy()[:nc][world == w, 0], surfaces.SURFACES[name].friction)
+
+
+def test_stiffer_floors_stand_and_give_higher_impact_peaks(floor_env):
+    env = floor_env
+    n = env.num_envs
+    mg = torch.as_tensor(env.sim.world_mass) * G
+    zeros = torch.zeros(n, 29)
+    env.reset()
+    sums = []
+    for i in range(60):
+        _, _, dones, _ = env.step(zeros)
+        assert not dones.any()
+        if i >= 40:
+            sums.append(env.grf_mean.sum(1))
+    grf = torch.stack(sums)
+    assert torch.all((grf.mean(0) / mg - 1).abs() < 0.03)
+    assert torch.all(grf.std(0) / mg < 0.01), "no contact chatter while standing"
+    # drop from 2 cm above the standing height: the impact peak follows the presets' stiffness order
+    env.reset()
+    env._joint_q[:, 2] += 0.02
+    env._world_mask[:n] = True
+    env.sim.reset_worlds()
+    peak = torch.zeros(n)
+    for _ in range(25):
+        env.step(zeros)
+        peak = torch.maximum(peak, env.grf_max.sum(1))
+    peak = dict(zip(FLOORS, (peak / mg).tolist()))
+    stiffness = {name: surfaces.SURFACES[name].stiffness or 0.0 for name in FLOORS}  # flat: softest (omega 50/s)
+    by_stiffness = sorted(FLOORS, key=stiffness.get)
+    assert sorted(FLOORS, key=peak.get) == by_stiffness, peak
+    assert peak["concrete"] > 1.3 * peak["carpet"]
+
+
+def test_contact_math():
+    load = 17.0
+    concrete = surfaces.SURFACES["concrete"]
+    k, c = concrete.spring(load)
+    assert c == pytest.approx(2 * 0.7 * math.sqrt(k * load))
+    ref = surfaces.contact_solref(concrete, load)
+    assert ref == pytest.approx((-k / load, -c / load))
+    assert surfaces.natural_frequency(ref) == pytest.approx(math.sqrt(k / load))
+    assert surfaces.natural_frequency((0.02, 1.0)) == pytest.approx(50.0)
+    # series springs: softer than either; equal springs halve
+    k2, _ = surfaces.series_spring(1e6, 100.0, 1e6, 100.0, load)
+    assert k2 == pytest.approx(5e5, rel=1e-3)
+    # a weakly damped sole is lifted to the damping floor
+    ref = surfaces.contact_solref(surfaces.SURFACES["flat"], load, sole=(3.4e5, 10.0))
+    assert -ref[1] == pytest.approx(2 * surfaces.MIN_DAMPING_RATIO * math.sqrt(3.4e5 / load))
+    # the floors' order on the acoustics material data
+    s = {n: surfaces.SURFACES[n].stiffness for n in ("concrete", "wood", "yoga_mat", "carpet")}
+    assert s["concrete"] > s["wood"] > s["yoga_mat"] > s["carpet"]
+
+
+@pytest.mark.parametrize("name", sorted(surfaces.TERRAINS))
+def test_terrain_heights(name):
+    t = surfaces.TERRAINS[name]
+    h, half = surfaces.terrain_heights(name, 3.0, seed=1)
+    n = int(round(3.0 / t.cell)) + 1
+    assert h.shape == (n, n) and h.dtype == np.float32 and half == pytest.approx(1.5)
+    xs = np.linspace(-half, half, n)
+    x, y = np.meshgrid(xs, xs)
+    assert h[x**2 + y**2 <= surfaces.SPAWN_RADIUS**2].max() == pytest.approx(0.0, abs=1e-7)
+    relief = float(np.percentile(h, 99) - np.percentile(h, 1))
+    assert t.amplitude < relief < 12 * t.amplitude, relief  # amplitude: rms, peak or dome height by kind
+    assert np.array_equal(h, surfaces.terrain_heights(name, 3.0, seed=1)[0])
+    assert not np.array_equal(h, surfaces.terrain_heights(name, 3.0, seed=2)[0])
+
+
+@pytest.mark.parametrize("name", sorted(surfaces.TERRAINS))
+def test_robot_stands_on_each_terrain(name):
+    env = G1Env(g1_stand(num_envs=2, terrain=name, terrain_size=3.0, footwear=("barefoot", "sneaker")))
+    assert env.surface == [surfaces.TERRAINS[name].surface] * 2
+    zeros = torch.zeros(2, 29)
+    sums = []
+    for i in range(60):
+        _, _, dones, _ = env.step(zeros)
+        assert not dones.any()
+        if i >= 40:
+            sums.append(env.grf_mean.sum(1))
+    ratio = torch.stack(sums).mean(0) / (torch.as_tensor(env.sim.world_mass) * G)
+    assert torch.all((ratio - 1).abs() < 0.03), ratio
+
+
+@pytest.mark.parametrize(
+    "overrides,match",
+    [
+        ({"surface": ("lava",)}, r"surface: unknown names \['lava'\]; known: \['asphalt'"),
+        ({"terrain": "moon"}, r"terrain: unknown terrain 'moon'; known: \['asphalt'"),
+        ({"terrain": "grass", "surface": ("carpet",)}, "surface: leave it at"),
+        ({"terrain": "grass", "terrain_size": 0.5}, "terrain_size"),
+    ],
+)
+def test_bad_surface_config_names_the_field(overrides, match):
+    with pytest.raises(ValueError, match=match):
+        G1EnvConfig(**overrides).validate()
+    with pytest.raises(ValueError, match="unknown surface 'lava'; known"):
+        surfaces.get_surface("lava")
+    with pytest.raises(ValueError, match="unknown terrain"):
+        surfaces.terrain_heights("moon", 2.0)
+
+
+def test_too_stiff_surface_for_the_step_is_refused():
+    with pytest.raises(ValueError, match="too stiff for sim_dt"):
+        G1Env(g1_stand(num_envs=1, surface=("concrete",), sim_dt=0.005, decimation=4))
