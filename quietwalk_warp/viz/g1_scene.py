@@ -134,12 +134,14 @@ class G1Scene:
         self.viewer.log_instances("/g1/ground", "__box__", np.concatenate([pos, np.tile([0, 0, 0, 1.0], (len(pos), 1))], 1),
                                   scale, colors, None)  # fmt: skip
 
-    def camera(self) -> None:
-        """A view of all worlds from the front right, above the robots' hips."""
+    def camera(self) -> tuple[np.ndarray, np.ndarray]:
+        """A view of all worlds from the front right, above the robots' hips; returns ``(eye, target)`` [m]."""
         lo, hi = self.lanes.min(0), self.lanes.max(0)
         target = self.lanes.mean(0) + np.array([0.0, 0.0, self.PIVOT_Z])
         span = max(float(np.max(hi - lo)), 1.0)
-        self.viewer.look_at(target + np.array([1.6, -1.3, 0.5]) * (0.4 + 0.35 * span), target)
+        eye = target + np.array([1.6, -1.3, 0.5]) * (0.4 + 0.35 * span)
+        self.viewer.look_at(eye, target)
+        return eye, target
 
     def draw(self, body_q, foot_pos, grf, contact, grf_pred=None) -> None:
         """One frame. body_q (K, B, 7) [m, xyzw]; foot_pos (K, 2, 3) [m]; grf (K, 2) [N]; contact (K, 2) bool;
@@ -210,7 +212,8 @@ def write_rollout_html(arrays: dict, path, worlds=None, max_frames: int = 500, m
         cfg: scene options. mjcf: G1 MJCF for the meshes (default: ``meta["mjcf"]`` if it exists, else menagerie).
 
     Returns:
-        ``{"path", "bytes", "frames", "stride", "worlds", "duration_s"}``.
+        ``{"path", "bytes", "frames", "stride", "worlds", "duration_s", "offsets" (K x 3 display shift [m]),
+        "camera" ({"eye", "target"} [m])}``.
 
     Raises:
         ValueError: missing arrays or meta, inconsistent shapes, a world index out of range, bad options.
@@ -252,7 +255,7 @@ def write_rollout_html(arrays: dict, path, worlds=None, max_frames: int = 500, m
     viewer = ViewerMeshcat(mode="record", max_frames=len(steps) + 1, autoplay=autoplay)
     feet = meta.get("foot_body_index") or [names.index("left_ankle_roll_link"), names.index("right_ankle_roll_link")]
     scene = G1Scene(viewer, names, feet, footwear, surface, lanes, start_xy, ground_x=ground_x, cfg=cfg, mjcf=mjcf)
-    scene.camera()
+    eye, target = scene.camera()
     pred = arrays.get("grf_pred")
     for t in steps:
         viewer.begin_frame(float(t) * dt)
@@ -262,51 +265,98 @@ def write_rollout_html(arrays: dict, path, worlds=None, max_frames: int = 500, m
     html = viewer.static_html()
     out = atomic_write_text(path, html)
     return {"path": str(out), "bytes": len(html.encode()), "frames": len(steps), "stride": int(stride),
-            "worlds": sel, "duration_s": float(steps[-1] * dt)}  # fmt: skip
+            "worlds": sel, "duration_s": float(steps[-1] * dt), "offsets": scene.offsets.tolist(),
+            "camera": {"eye": eye.tolist(), "target": target.tolist()}}  # fmt: skip
 
 
 class G1LiveViewer:
     """The scene on a loopback meshcat server, fed from a running ``G1Env`` (call :meth:`update` after each step).
 
-    Cheap when a frame is not sent (``max_fps``): nothing is copied from the device. Nothing runs inside the env's
-    captured graph: :meth:`update` reads the env's torch views between steps.
+    Cheap: :meth:`update` returns at once unless a frame is due (``max_fps``); a due frame copies a few KB from the
+    device and hands them to a sender thread (the newest frame wins when the thread is busy), so the rollout never
+    waits on meshcat. Nothing runs inside the env's captured graph: it reads the env's torch views between steps.
 
     Args:
         env: a ``G1Env``. worlds: env world indices to show. zmq_url: None or ``tcp://127.0.0.1:PORT``.
+        threaded: send from a background thread (False: send in :meth:`update`).
     """
 
-    def __init__(self, env, worlds=(0,), zmq_url: str | None = None, max_fps: float = 25.0,
-                 cfg: SceneConfig | None = None, lane_length: float = 30.0):  # fmt: skip
+    def __init__(self, env, worlds=(0,), zmq_url: str | None = None, max_fps: float = 20.0,
+                 cfg: SceneConfig | None = None, lane_length: float = 30.0, threaded: bool = True):  # fmt: skip
+        import threading
+
         from .meshcat_viewer import MeshcatLive
 
-        self.env, self.cfg = env, cfg or SceneConfig()
+        if not (math.isfinite(max_fps) and max_fps > 0):
+            raise ValueError(f"max_fps must be > 0, got {max_fps}")
+        self.env, self.cfg, self.max_fps = env, cfg or SceneConfig(), float(max_fps)
         self.worlds = parse_worlds(list(worlds), env.num_envs)
-        self.viewer = MeshcatLive(zmq_url, max_fps=max_fps)
+        self.viewer = MeshcatLive(zmq_url, max_fps=1e6)  # throttled here, before any device copy
         s = env.sim
         lanes = lane_offsets(len(self.worlds), self.cfg, lane_length + 3.0)
         self.scene = G1Scene(self.viewer, s.body_names, s.foot_body, [env.footwear[w] for w in self.worlds],
                              [env.surface[w] for w in self.worlds], lanes, ground_x=(-1.0, lane_length),
                              cfg=self.cfg, mjcf=str(env.cfg.mjcf) if env.cfg.mjcf else None)  # fmt: skip
         self.scene.camera()
-        self._t = 0.0
+        self._t, self._last, self.error = 0.0, -math.inf, None
+        self._pending, self._cond, self._stop = None, threading.Condition(), False
+        self._thread = threading.Thread(target=self._run, name="meshcat-live", daemon=True) if threaded else None
+        if self._thread is not None:
+            self._thread.start()
 
     @property
     def url(self) -> str:
         return self.viewer.url
 
     def update(self, grf_pred=None) -> bool:
-        """Draw the env's current state if this frame is due; returns whether it was drawn."""
-        e, w, v = self.env, self.worlds, self.viewer
-        v.begin_frame(self._t)
+        """Queue the env's current state if a frame is due; returns whether it was queued (or drawn)."""
+        import time
+
+        e = self.env
         self._t += e.dt
-        drawn = v.drawing
-        if drawn:
-            get = lambda t: t[w].detach().cpu().numpy()  # noqa: E731
-            grf = getattr(e, self.cfg.grf_key if self.cfg.grf_key != "grf" else "grf")
-            self.scene.draw(get(e._body_q), get(e.sole_pos), get(grf), get(e.contact),
-                            None if grf_pred is None else get(grf_pred))  # fmt: skip
-        v.end_frame()
-        return drawn
+        now = time.perf_counter()
+        if self.error is not None or now - self._last < 1.0 / self.max_fps:
+            return False
+        self._last = now
+        w = self.worlds
+        get = lambda t: t[w].detach().cpu().numpy()  # noqa: E731
+        frame = (self._t, get(e._body_q), get(e.sole_pos), get(getattr(e, self.cfg.grf_key)), get(e.contact),
+                 None if grf_pred is None else get(grf_pred))  # fmt: skip
+        if self._thread is None:
+            self._draw(frame)
+        else:
+            with self._cond:
+                self._pending = frame
+                self._cond.notify()
+        return True
+
+    def _draw(self, frame) -> None:
+        self.viewer.begin_frame(frame[0])
+        self.scene.draw(*frame[1:])
+        self.viewer.end_frame()
+
+    def _run(self) -> None:
+        import warnings
+
+        while True:
+            with self._cond:
+                while self._pending is None and not self._stop:
+                    self._cond.wait()
+                if self._stop:
+                    return
+                frame, self._pending = self._pending, None
+            try:
+                self._draw(frame)
+            except Exception as exc:  # the server went away: stop drawing, keep the rollout going
+                self.error = exc
+                warnings.warn(f"meshcat live viewer stopped: {exc}", stacklevel=1)
+                return
 
     def close(self) -> None:
+        """Stop the sender thread and the meshcat server."""
+        if self._thread is not None:
+            with self._cond:
+                self._stop = True
+                self._cond.notify()
+            self._thread.join(timeout=10.0)
         self.viewer.close()

@@ -126,10 +126,12 @@ function _qw(b64) {{
 
 
 def read_static_page(html: str) -> list[dict]:
-    """Decode the commands of a page written by :func:`static_page` (for tests and inspection)."""
+    """Decode the commands of a page written by :func:`static_page` or by meshcat's server (``get_scene``), in
+    order (for tests and inspection)."""
     import re
 
-    return [umsgpack.unpackb(base64.b64decode(m)) for m in re.findall(r'_qw\("([A-Za-z0-9+/=]*)"\);', html)]
+    found = re.findall(r'_qw\("([A-Za-z0-9+/=]*)"\);|octet-binary;base64,([A-Za-z0-9+/=]*)"', html)
+    return [umsgpack.unpackb(base64.b64decode(a or b)) for a, b in found]
 
 
 # ------------------------------------------------------------------------------------------------ objects
@@ -287,7 +289,10 @@ def parse_loopback_url(zmq_url: str) -> int:
 
 
 def port_is_free(port: int, host: str = "127.0.0.1") -> bool:
+    """Whether ``host:port`` can be bound, as meshcat's server binds it (SO_REUSEADDR: a listener blocks it, a
+    closed connection's TIME_WAIT does not)."""
     with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
         try:
             s.bind((host, port))
         except OSError:

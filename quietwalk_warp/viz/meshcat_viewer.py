@@ -148,6 +148,7 @@ class ViewerMeshcat(ViewerBase):
         if not show_grid:
             self._vis["/Grid"].set_property("visible", False)
         self._vis["/Axes"].set_property("visible", False)
+        self.look_at((3.0, -2.5, 1.6), (0.0, 0.0, 0.5))
 
     # ------------------------------------------------------------------------------------------------ info
     @property
@@ -287,6 +288,7 @@ class ViewerMeshcat(ViewerBase):
     def close(self):
         """Live: stop the meshcat server this viewer started."""
         if self._server is not None:
+            self._vis.window.zmq_socket.close(linger=0)
             self._server.kill()
             self._server.wait()
             self._server = None
