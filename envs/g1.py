@@ -306,7 +306,10 @@ class G1Env(VecEnv):
             self._reset_worlds(torch.ones(self.num_envs, dtype=torch.bool, device=self.device))
 
     def _switch_footwear(self, mask: torch.Tensor) -> None:
-        if self.sim.apply_pending(mask.cpu().numpy()):
+        mask_host = mask.cpu().numpy()  # waits for the queued steps (host sync; only while a switch is pending)
+        with self._warp_scope():  # model writes and solver updates ordered on the env's stream
+            changed = self.sim.apply_pending(mask_host)
+        if changed:
             self.footwear = list(self.sim.footwear)
             self._sole_drop.copy_(torch.as_tensor(self.sim.sole_drop, device=self.device))
 

@@ -19,7 +19,7 @@ Stiffness model (indoor floors; † marks an estimate, not a measurement):
   is *stiffer* than the carpet (6.3e5 vs 2.8e5 N/m): the order is concrete > wood > yoga_mat > carpet.
 * Hard floors are stiffer than a 500 Hz step can resolve (concrete indentation 2 E* a ~ 4e9 N/m, the G1's rubber
   pad ~1e8 N/m). ``concrete`` is therefore the stiffest contact the step resolves well: k = 1.5e6 N/m, i.e.
-  omega = sqrt(k/m) ~ 290 rad/s, omega * dt ~ 0.6 at dt = 2 ms. ``wood`` is a boarded joist floor: about 1 mm
+  omega = sqrt(k/m) ~ 300 rad/s, omega * dt ~ 0.6 at dt = 2 ms. ``wood`` is a boarded joist floor: about 1 mm
   deflection per kN† -> 1.0e6 N/m, in series with the across-grain indentation (~1.5e8 N/m, negligible).
 * The damping ratio is the foot-floor contact's, dominated by the robot side (rubber pad, leg): near critical, like
   MuJoCo's default dampratio 1. Hard floors get 0.7, the lowest at which a PD-held G1 stands without contact chatter
@@ -27,9 +27,11 @@ Stiffness model (indoor floors; † marks an estimate, not a measurement):
   get more, for their foam/pile losses (loss factor 0.3-0.4) and crushing: carpet 0.9, yoga mat 1.0. Structural
   ringing of a wood floor is acoustics (``quietwalk_warp.acoustics``), not contact mechanics at 500 Hz.
 * Friction (rubber sole on the floor, dry†): concrete 0.8, wood 0.6, carpet 0.7, yoga mat 1.0.
-* MuJoCo's soft contact is not a pure spring: with impedance d (solimp, 0.9-0.95 here), a resting contact sinks
-  only (1 - d) / d^2 * a0 / (k/m) (a0: the unconstrained acceleration), about 5-10 % of the static sink m g / k of a
-  real spring; impacts see the spring k and damping zeta. Stiffness order and ratios carry over to both.
+* MuJoCo's soft contact is not a pure spring: with impedance d (solimp, 0.9-0.95 here) a resting contact sinks
+  only about (1 - d) / d^2 of the static m g / k of a real spring, and at these stiffnesses the sink (a few µm) is
+  set by the regularisation and solver convergence rather than by k (measured, standing G1: flat 0.12 mm, the four
+  floors 6-35 µm, not in stiffness order). Impacts do see the spring: a 2 cm drop of the PD-held barefoot G1 peaks
+  at Σ GRF / m g = 7.9 (concrete), 7.4 (wood), 7.1 (yoga_mat), 5.6 (carpet), 3.2 (flat) (2-core CPU).
 * ``flat`` is the simulator default the paper's runs use: MuJoCo's solref (0.02 s, 1.0) (omega = 50 rad/s, much
   softer than any real floor) and the menagerie foot friction 0.6.
 
