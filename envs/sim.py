@@ -306,6 +306,7 @@ class G1Sim:
         specs = [footwear_spec(name, cfg.footwear_density, cfg.mjcf) for name in names]
         xform, scale = m.shape_transform.numpy(), m.shape_scale.numpy()
         mass, com, inertia = m.body_mass.numpy(), m.body_com.numpy(), m.body_inertia.numpy()
+        inv_mass, inv_inertia = m.body_inv_mass.numpy(), m.body_inv_inertia.numpy()
         sole_point = self.sole_point.numpy()
         for w, spec in zip(worlds, specs):
             shapes = self.foot_shapes[w]  # (2, K)
@@ -315,6 +316,7 @@ class G1Sim:
             scale[shapes, 0] = spec.spheres[..., 3]
             bodies = np.asarray(self.foot_body) + w * self.bodies_per_world
             mass[bodies], com[bodies], inertia[bodies] = spec.mass, spec.com, spec.inertia
+            inv_mass[bodies], inv_inertia[bodies] = 1.0 / spec.mass, np.linalg.inv(spec.inertia)
             sole_point[w] = spec.sole_point
             self.sole_drop[w] = spec.sole_drop
             self.footwear[w] = spec.name
@@ -323,8 +325,8 @@ class G1Sim:
         m.body_mass.assign(mass)
         m.body_com.assign(com)
         m.body_inertia.assign(inertia)
-        m.body_inv_mass.assign(np.where(mass > 0, 1.0 / np.maximum(mass, 1e-12), 0.0))
-        m.body_inv_inertia.assign(np.linalg.inv(inertia.astype(np.float64) + 1e-20 * np.eye(3)).astype(np.float32))
+        m.body_inv_mass.assign(inv_mass)
+        m.body_inv_inertia.assign(inv_inertia)
         self.sole_point.assign(sole_point)
         self.world_mass = mass.reshape(self.cfg.num_envs, -1).sum(1)
         self.write_surfaces(worlds, notify=False)
