@@ -51,19 +51,19 @@ def test_page_has_robot_links_footwear_arrows_and_frames(rollout, page):
     assert "<script src" not in html and "<link" not in html  # self-contained: opens offline
     assert info["frames"] <= MAX_FRAMES and info["stride"] == int(np.ceil(STEPS / MAX_FRAMES))
     assert info["bytes"] < 4e6, f"page too large: {info['bytes'] / 1e6:.2f} MB"
-    linked = {p.split("/")[3] for p in objects if p.startswith("/g1/robot/")}
+    linked = {p.split("/")[4] for p in objects if p.startswith("/world/g1/robot/")}
     assert linked == set(g1_link_meshes()) and len(linked) == len(meta["body_names"])  # every G1 link
-    for path in [p for p in objects if p.startswith("/g1/robot/")]:
+    for path in [p for p in objects if p.startswith("/world/g1/robot/")]:
         assert len(objects[path]["object"]["children"]) == WORLDS  # one instance per world, one geometry
         assert len(objects[path]["geometries"]) == 1
-    assert {"/g1/footwear/sneaker/left", "/g1/footwear/sneaker/right"} <= set(objects)
-    assert len(objects["/g1/footwear/sneaker/left"]["object"]["children"]) == 1  # world 0 only wears it
+    assert {"/world/g1/footwear/sneaker/left", "/world/g1/footwear/sneaker/right"} <= set(objects)
+    assert len(objects["/world/g1/footwear/sneaker/left"]["object"]["children"]) == 1  # world 0 only wears it
     assert not any("barefoot" in p for p in objects)
-    for path in ("/g1/grf/true", "/g1/grf/pred", "/g1/contact", "/g1/ground"):
+    for path in ("/world/g1/grf/true", "/world/g1/grf/pred", "/world/g1/contact", "/world/g1/ground"):
         assert path in objects
-    assert len(objects["/g1/grf/true"]["object"]["children"]) == 2 * WORLDS
+    assert len(objects["/world/g1/grf/true"]["object"]["children"]) == 2 * WORLDS
     # the animation: frames at the rollout's rate, last key at the last kept step
-    times = _f32(clips["/g1/robot/pelvis/metal"]["i0.position"]["times"])
+    times = _f32(clips["/world/g1/robot/pelvis/metal"]["i0.position"]["times"])
     dt = json.loads(str(rollout["meta"]))["dt"]
     assert times[0] == 0 and times[-1] == pytest.approx((info["frames"] - 1) * info["stride"] * dt, rel=1e-6)
     assert len(times) <= info["frames"]
@@ -76,7 +76,7 @@ def test_animation_matches_rollout_body_poses(rollout, page):
     dt = json.loads(str(rollout["meta"]))["dt"]
     names = json.loads(str(rollout["meta"]))["body_names"]
     for body in ("pelvis", "left_ankle_roll_link", "right_knee_link"):
-        path = next(p for p in objects if p.startswith(f"/g1/robot/{body}/"))
+        path = next(p for p in objects if p.startswith(f"/world/g1/robot/{body}/"))
         for w in range(WORLDS):
             want = rollout["body_q"][steps, w, names.index(body), :3] + offsets[w]
             got = _interp(clips[path][f"i{w}.position"], steps * dt)
@@ -85,8 +85,13 @@ def test_animation_matches_rollout_body_poses(rollout, page):
             if f"i{w}.quaternion" in clips[path]:
                 qa = _interp(clips[path][f"i{w}.quaternion"], steps * dt)
                 assert np.all(np.abs(np.sum(qa * q, axis=1)) > 0.999)
+    # the camera pivot follows the robots: the drawn world shifts by -(mean pelvis position) at pivot height
+    shift = _interp(clips["/world"][".position"], steps * dt)
+    pivot = (rollout["body_q"][steps][:, :, 0, :3] + offsets[None]).mean(1) * [1, 1, 0] + [0, 0, 0.55]
+    np.testing.assert_allclose(shift, -pivot, atol=1.5e-3)
+    np.testing.assert_allclose(info["camera"]["target"], pivot[0], atol=1e-6)
     # initial matrices = frame 0 (what a page shows before playing)
-    m0 = np.array(objects["/g1/robot/pelvis/metal"]["object"]["children"][1]["matrix"]).reshape(4, 4).T
+    m0 = np.array(objects["/world/g1/robot/pelvis/metal"]["object"]["children"][1]["matrix"]).reshape(4, 4).T
     np.testing.assert_allclose(m0[:3, 3], rollout["body_q"][0, 1, 0, :3] + offsets[1], atol=1e-5)
 
 
@@ -99,15 +104,15 @@ def test_grf_arrows_and_contacts_follow_the_forces(rollout, page):
         for foot in range(2):
             k = 2 * w + foot
             f = rollout["grf_mean"][steps, w, foot]
-            length = _interp(clips["/g1/grf/true"][f"i{k}.scale"], t)[:, 2]
+            length = _interp(clips["/world/g1/grf/true"][f"i{k}.scale"], t)[:, 2]
             np.testing.assert_allclose(length, np.maximum(f * cfg.grf_scale, HIDDEN_SCALE), atol=1.5e-3)
-            color = _interp(clips["/g1/grf/true"][f"i{k}.material.color"], t)
+            color = _interp(clips["/world/g1/grf/true"][f"i{k}.material.color"], t)
             np.testing.assert_allclose(color, grf_colors(f, cfg.grf_color_max), atol=2e-3)
-            pred = _interp(clips["/g1/grf/pred"][f"i{k}.scale"], t)[:, 2]
+            pred = _interp(clips["/world/g1/grf/pred"][f"i{k}.scale"], t)[:, 2]
             np.testing.assert_allclose(pred, rollout["grf_pred"][steps, w, foot] * cfg.grf_scale, atol=1.5e-3)
             contact = rollout["contact"][steps, w, foot]
             assert 0 < contact.sum() < len(contact)  # the synthetic gait has stance and swing
-            disc = _interp(clips["/g1/contact"][f"i{k}.scale"], t)[:, 0]
+            disc = _interp(clips["/world/g1/contact"][f"i{k}.scale"], t)[:, 0]
             np.testing.assert_allclose(disc, np.where(contact, cfg.contact_radius, HIDDEN_SCALE), atol=1.5e-3)
     g = grf_colors(np.array([0.0, 300.0, 600.0, 900.0]), 600.0)
     assert g[0, 1] > g[0, 0] and g[2, 0] > g[2, 1] and np.allclose(g[2], g[3])  # green -> red, saturating
@@ -133,7 +138,7 @@ def test_recording_keeps_a_bounded_number_of_frames():
     t = v.frame_times
     assert len(t) <= 50 and t[0] == 0.0 and t[-1] > 9.0  # spans the run
     assert np.allclose(np.diff(t), t[1] - t[0])  # uniform sampling
-    clip = {a["path"]: a["clip"]["tracks"] for a in v._build_recording().lower()}["/pts"]
+    clip = {a["path"]: a["clip"]["tracks"] for a in v._build_recording().lower()}["/world/pts"]
     z = _f32(clip[0]["values"]).reshape(-1, 3)[:, 2]
     np.testing.assert_allclose(z[[0, -1]], [0.0, t[-1] / 10], atol=1e-5)
 
@@ -199,9 +204,9 @@ def test_live_server_loopback_and_busy_port(rollout):
             live.end_frame()
         cmds = read_static_page(live.visualizer.window.get_scene())  # the server's copy of the scene
         paths = {c["path"] for c in cmds if c["type"] == "set_object"}
-        assert {"/g1/robot/pelvis/metal/0", "/g1/robot/pelvis/metal/1", "/g1/footwear/sneaker/left/0",
-                "/g1/grf/true/3", "/g1/contact/0"} <= paths  # fmt: skip
-        moved = [c for c in cmds if c["type"] == "set_transform" and c["path"] == "/g1/robot/pelvis/metal/1"]
+        assert {"/world/g1/robot/pelvis/metal/0", "/world/g1/robot/pelvis/metal/1", "/world/g1/footwear/sneaker/left/0",
+                "/world/g1/grf/true/3", "/world/g1/contact/0"} <= paths  # fmt: skip
+        moved = [c for c in cmds if c["type"] == "set_transform" and c["path"] == "/world/g1/robot/pelvis/metal/1"]
         np.testing.assert_allclose(np.array(moved[-1]["matrix"]).reshape(4, 4).T[:3, 3],
                                    rollout["body_q"][2, 1, 0, :3] + scene.offsets[1], atol=1e-5)  # fmt: skip
     finally:
@@ -233,8 +238,8 @@ def test_unknown_footwear_falls_back_to_bare_foot(rollout, tmp_path):
     with pytest.warns(UserWarning, match="moon_boot"):
         write_rollout_html(rollout, tmp_path / "x.html", meta=meta, max_frames=5)
     objects = {c["path"] for c in read_static_page((tmp_path / "x.html").read_text()) if c["type"] == "set_object"}
-    assert not any(p.startswith("/g1/footwear") for p in objects)
-    assert any(p.startswith("/g1/robot/left_ankle_roll_link/") for p in objects)
+    assert not any(p.startswith("/world/g1/footwear") for p in objects)
+    assert any(p.startswith("/world/g1/robot/left_ankle_roll_link/") for p in objects)
 
 
 def test_missing_footwear_module_falls_back_with_a_warning(monkeypatch):
@@ -279,3 +284,36 @@ def test_view_command(rollout, tmp_path, capsys):
     with pytest.raises(ValueError, match="missing 'meta'"):
         args = _view_args(str(bad), "--html", str(out))
         args.func(args)
+
+
+def test_g1_live_viewer_from_an_env(rollout):
+    """The live viewer reads the env's torch views (a stand-in env here) and sends frames from its thread."""
+    import time
+    from types import SimpleNamespace
+
+    import torch
+
+    from quietwalk_warp.viz.g1_scene import G1LiveViewer
+    from quietwalk_warp.viz.meshcat_scene import read_static_page
+
+    meta = json.loads(str(rollout["meta"]))
+    tensors = {k: torch.as_tensor(rollout[k][0]) for k in ("body_q", "foot_pos", "grf_mean", "contact")}
+    env = SimpleNamespace(num_envs=WORLDS, dt=0.02, footwear=["sneaker", "barefoot"], surface=["flat", "wood"],
+                          sim=SimpleNamespace(body_names=meta["body_names"], foot_body=meta["foot_body_index"]),
+                          cfg=SimpleNamespace(mjcf=None), _body_q=tensors["body_q"], sole_pos=tensors["foot_pos"],
+                          grf_mean=tensors["grf_mean"], contact=tensors["contact"])  # fmt: skip
+    with pytest.raises(ValueError, match="out of range"):
+        G1LiveViewer(env, worlds=[3])
+    live = G1LiveViewer(env, worlds=[1], max_fps=1e6)
+    try:
+        for t in range(5):
+            env._body_q.copy_(torch.as_tensor(rollout["body_q"][t]))
+            assert live.update()
+            time.sleep(0.2)  # let the sender thread catch up (newest frame wins otherwise)
+        cmds = read_static_page(live.viewer.visualizer.window.get_scene())
+        moved = [c for c in cmds if c["type"] == "set_transform" and c["path"] == "/world/g1/robot/pelvis/metal/0"]
+        np.testing.assert_allclose(np.array(moved[-1]["matrix"]).reshape(4, 4).T[:3, 3],
+                                   rollout["body_q"][4, 1, 0, :3] + live.scene.offsets[0], atol=1e-5)  # fmt: skip
+        assert live.error is None
+    finally:
+        live.close()

@@ -34,6 +34,8 @@ from .meshcat_scene import (
     start_loopback_server, track, transform_matrices,
 )  # fmt: skip
 
+ROOT = "/world"
+"""meshcat path under which everything the viewer logs is drawn (shifted so that the camera pivot is the origin)."""
 HIDDEN_SCALE = 1e-5
 """Scale of an instance that is not drawn in a recorded frame."""
 _IDENTITY_Q = np.array([0.0, 0.0, 0.0, 1.0])
@@ -167,20 +169,25 @@ class ViewerMeshcat(ViewerBase):
         return np.asarray(self._times, dtype=np.float64)
 
     def look_at(self, eye, target) -> None:
-        """Place the camera at ``eye`` [m] orbiting around ``target`` [m] (world, z up)."""
+        """Place the camera at ``eye`` [m] orbiting around ``target`` [m] (world, z up).
+
+        meshcat's orbit controls always pivot about the page origin, so the drawn world (everything under
+        :data:`ROOT`) is shifted by ``-target`` and the camera placed at ``eye - target``.
+        """
         eye, target = np.asarray(eye, np.float64), np.asarray(target, np.float64)
         d = eye - target
-        self._vis["/Cameras/default"].set_transform(transform_matrices(target, _IDENTITY_Q))
+        self._vis[ROOT].set_transform(transform_matrices(-target, _IDENTITY_Q))
         # the camera node is rotated +90 deg about x (three.js y-up): world (x, y, z) -> (x, z, -y)
         self._vis["/Cameras/default/rotated/<object>"].set_property("position", [d[0], d[2], -d[1]])
 
     def log_camera_target(self, target) -> None:
-        """Move the camera pivot to ``target`` [m] this frame (recorded as an animation track when recording)."""
+        """Move the camera pivot to ``target`` [m] this frame (the camera keeps its offset from the pivot; recorded as
+        an animation track of the world shift when recording)."""
         if self._skip():
             return
         target = np.asarray(target, dtype=np.float64).reshape(3)
         if self.mode == "live":
-            self._vis["/Cameras/default"].set_transform(transform_matrices(target, _IDENTITY_Q))
+            self._vis[ROOT].set_transform(transform_matrices(-target, _IDENTITY_Q))
         elif getattr(self, "_in_frame", False):
             self._camera_targets[self._frame] = target
 
@@ -247,7 +254,7 @@ class ViewerMeshcat(ViewerBase):
         name, mesh = self._qualify(name), self._qualify(mesh)
         b = self._batches.get(name)
         if b is None:
-            b = self._batches[name] = _Batch(name, mesh)
+            b = self._batches[name] = _Batch(ROOT + name, mesh)
         if colors is not None:
             b.colors = np.asarray(_np(colors), dtype=np.float64).reshape(-1, 3)
         if self._skip() or xforms is None:
@@ -273,7 +280,7 @@ class ViewerMeshcat(ViewerBase):
         p = np.asarray(p, dtype=np.float64).reshape(-1, 3)
         r = _np(radii)
         r = np.full(len(p), 0.01) if r is None else np.broadcast_to(np.asarray(r, np.float64).reshape(-1), (len(p),))
-        b = self._batches.setdefault(name, _Batch(name, "__sphere__"))
+        b = self._batches.setdefault(name, _Batch(ROOT + name, "__sphere__"))
         self._put(b, p, np.tile(_IDENTITY_Q, (len(p), 1)), np.repeat(r[:, None], 3, 1), _colors(colors, len(p)), hidden)
 
     def log_array(self, name: str, array: wp.array[Any] | np.ndarray):
@@ -305,7 +312,7 @@ class ViewerMeshcat(ViewerBase):
         d = np.asarray(e, dtype=np.float64).reshape(-1, 3) - a
         length = np.linalg.norm(d, axis=1)
         s = np.stack([np.full_like(length, radius), np.full_like(length, radius), np.maximum(length, HIDDEN_SCALE)], 1)
-        b = self._batches.setdefault(name, _Batch(name, mesh))
+        b = self._batches.setdefault(name, _Batch(ROOT + name, mesh))
         self._put(b, a, quat_from_z(d), s, _colors(colors, len(a)), hidden)
 
     def _hide(self, name: str, mesh: str) -> None:
@@ -388,7 +395,7 @@ class ViewerMeshcat(ViewerBase):
             keys = sorted(self._camera_targets)
             t, p = times[keys], np.stack([self._camera_targets[k] for k in keys])
             keep = reduce_keys(t, p, self.tolerance)
-            anim.add(self._vis["/Cameras/default"].path.lower(), [track(".position", "vector3", t[keep], p[keep])])
+            anim.add(self._vis[ROOT].path.lower(), [track(".position", "vector3", t[keep], -p[keep])])
         if anim.clips:
             self._vis.set_animation(anim, play=self.autoplay, repetitions=1)
         return anim
