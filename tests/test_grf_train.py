@@ -204,6 +204,19 @@ def test_predictor_as_env_grf_provider(trained):
     assert forces.shape == (3, 2) and torch.isfinite(forces).all() and (forces >= 0).all()
 
 
+def test_predictor_inside_inference_mode(trained):
+    out, _ = trained
+    predictor = GRFPredictor.from_checkpoint(out, "cpu")
+    history = torch.zeros(4, 6, 93)
+    history[..., 92] = -1.0
+    expected = predictor.predict(history).clone()
+    with torch.inference_mode():
+        got = predictor.predict(history)  # ordinary tensor, inference mode (rsl-rl rollouts)
+        inference_history = history.clone()  # an inference tensor
+    torch.testing.assert_close(got, expected)
+    torch.testing.assert_close(predictor.predict(inference_history), expected)
+
+
 CUDA = pytest.mark.skipif(not torch.cuda.is_available(), reason="needs a CUDA device")
 
 
@@ -220,3 +233,13 @@ def test_predictor_cuda_graph_matches_eager(trained):
     torch.testing.assert_close(graph.predict(buffer), eager.predict(buffer), rtol=1e-4, atol=1e-3)
     with pytest.raises(ValueError, match="same buffer"):
         graph.predict(buffer.clone())
+    with torch.inference_mode():  # rsl-rl rollouts: the env buffer is updated in place inside inference mode
+        buffer[..., :29] -= 0.02
+        torch.testing.assert_close(graph.predict(buffer), eager.predict(buffer), rtol=1e-4, atol=1e-3)
+    copying = GRFPredictor.from_checkpoint(out, "cuda:0")
+    with torch.inference_mode():
+        frozen = buffer.clone()  # inference tensors are copied into a private graph buffer, never aliased
+    torch.testing.assert_close(copying.predict(frozen), eager.predict(buffer), rtol=1e-4, atol=1e-3)
+    with torch.inference_mode():
+        frozen2 = buffer.clone() + 0.01
+    torch.testing.assert_close(copying.predict(frozen2), eager.predict(buffer + 0.01), rtol=1e-4, atol=1e-3)

@@ -80,7 +80,7 @@ class GRFPredictor:
             )
 
     def _capture(self, history: torch.Tensor) -> None:
-        if self.zero_copy and history.dtype == torch.float32 and history.is_contiguous():
+        if self.zero_copy and history.dtype == torch.float32 and history.is_contiguous() and not history.is_inference():
             self._static_in = history.detach()  # zero-copy: the graph reads the caller's buffer
             self._aliased = True
         else:
@@ -99,11 +99,13 @@ class GRFPredictor:
         """Per-foot vertical GRF (N, 2) [N] of the last frame of each history window (N, H, 93).
 
         Works inside ``torch.inference_mode()`` too (rsl-rl's rollouts run there): the dynamics need autograd, so
-        the forward leaves inference mode locally and reads an ordinary copy of an inference-mode input.
+        the forward leaves inference mode locally, and returns a copy of its output. An inference-mode input tensor
+        is read through an ordinary copy (eager) or copied into the graph's private input buffer (CUDA graph: such a
+        buffer is never aliased).
         """
-        if torch.is_inference_mode_enabled():
+        if torch.is_inference_mode_enabled() or history.is_inference():
             with torch.inference_mode(False):
-                return self._predict(history.clone() if history.is_inference() else history).clone()
+                return self._predict(history).clone()
         return self._predict(history)
 
     def _predict(self, history: torch.Tensor) -> torch.Tensor:
@@ -113,7 +115,8 @@ class GRFPredictor:
             if self.use_cuda_graph:
                 self._capture(history)
         if self._graph is None:
-            return self._forward(history.to(torch.float32))
+            features = history.to(torch.float32)
+            return self._forward(features.clone() if features.is_inference() else features)
         if history.data_ptr() != self._static_in.data_ptr():
             if self._aliased:
                 raise ValueError(
