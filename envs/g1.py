@@ -58,7 +58,10 @@ class G1Env(VecEnv):
         self.device = torch.device(cfg.device)
         self.dt = cfg.control_dt
         self.grf_provider = grf_provider
-        self._stream = wp.stream_from_torch(torch.cuda.current_stream(self.device)) if self.device.type == "cuda" else None
+        self._stream = None  # Warp's own (blocking) stream: ordered against torch's legacy default stream
+        if self.device.type == "cuda" and torch.cuda.current_stream(self.device).cuda_stream != 0:
+            # torch runs on a side stream: put Warp on it too (a graph cannot be captured on the legacy stream 0)
+            self._stream = wp.stream_from_torch(torch.cuda.current_stream(self.device))
         with self._warp_scope():
             self.sim = G1Sim(cfg)
         self._make_views()
