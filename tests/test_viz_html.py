@@ -63,7 +63,7 @@ def test_page_has_robot_links_footwear_arrows_and_frames(rollout, page):
         assert path in objects
     assert len(objects["/world/g1/grf/true"]["object"]["children"]) == 2 * WORLDS
     # the animation: frames at the rollout's rate, last key at the last kept step
-    times = _f32(clips["/world/g1/robot/pelvis/metal"]["i0.position"]["times"])
+    times = _f32(clips["/world/g1/robot/pelvis"]["i0.position"]["times"])
     dt = json.loads(str(rollout["meta"]))["dt"]
     assert times[0] == 0 and times[-1] == pytest.approx((info["frames"] - 1) * info["stride"] * dt, rel=1e-6)
     assert len(times) <= info["frames"]
@@ -76,7 +76,7 @@ def test_animation_matches_rollout_body_poses(rollout, page):
     dt = json.loads(str(rollout["meta"]))["dt"]
     names = json.loads(str(rollout["meta"]))["body_names"]
     for body in ("pelvis", "left_ankle_roll_link", "right_knee_link"):
-        path = next(p for p in objects if p.startswith(f"/world/g1/robot/{body}/"))
+        path = f"/world/g1/robot/{body}"
         for w in range(WORLDS):
             want = rollout["body_q"][steps, w, names.index(body), :3] + offsets[w]
             got = _interp(clips[path][f"i{w}.position"], steps * dt)
@@ -91,7 +91,7 @@ def test_animation_matches_rollout_body_poses(rollout, page):
     np.testing.assert_allclose(shift, -pivot, atol=1.5e-3)
     np.testing.assert_allclose(info["camera"]["target"], pivot[0], atol=1e-6)
     # initial matrices = frame 0 (what a page shows before playing)
-    m0 = np.array(objects["/world/g1/robot/pelvis/metal"]["object"]["children"][1]["matrix"]).reshape(4, 4).T
+    m0 = np.array(objects["/world/g1/robot/pelvis"]["object"]["children"][1]["matrix"]).reshape(4, 4).T
     np.testing.assert_allclose(m0[:3, 3], rollout["body_q"][0, 1, 0, :3] + offsets[1], atol=1e-5)
 
 
@@ -204,9 +204,9 @@ def test_live_server_loopback_and_busy_port(rollout):
             live.end_frame()
         cmds = read_static_page(live.visualizer.window.get_scene())  # the server's copy of the scene
         paths = {c["path"] for c in cmds if c["type"] == "set_object"}
-        assert {"/world/g1/robot/pelvis/metal/0", "/world/g1/robot/pelvis/metal/1", "/world/g1/footwear/sneaker/left/0",
+        assert {"/world/g1/robot/pelvis/0", "/world/g1/robot/pelvis/1", "/world/g1/footwear/sneaker/left/0",
                 "/world/g1/grf/true/3", "/world/g1/contact/0"} <= paths  # fmt: skip
-        moved = [c for c in cmds if c["type"] == "set_transform" and c["path"] == "/world/g1/robot/pelvis/metal/1"]
+        moved = [c for c in cmds if c["type"] == "set_transform" and c["path"] == "/world/g1/robot/pelvis/1"]
         np.testing.assert_allclose(np.array(moved[-1]["matrix"]).reshape(4, 4).T[:3, 3],
                                    rollout["body_q"][2, 1, 0, :3] + scene.offsets[1], atol=1e-5)  # fmt: skip
     finally:
@@ -239,7 +239,7 @@ def test_unknown_footwear_falls_back_to_bare_foot(rollout, tmp_path):
         write_rollout_html(rollout, tmp_path / "x.html", meta=meta, max_frames=5)
     objects = {c["path"] for c in read_static_page((tmp_path / "x.html").read_text()) if c["type"] == "set_object"}
     assert not any(p.startswith("/world/g1/footwear") for p in objects)
-    assert any(p.startswith("/world/g1/robot/left_ankle_roll_link/") for p in objects)
+    assert "/world/g1/robot/left_ankle_roll_link" in objects
 
 
 def test_missing_footwear_module_falls_back_with_a_warning(monkeypatch):
@@ -311,7 +311,7 @@ def test_g1_live_viewer_from_an_env(rollout):
             assert live.update()
             time.sleep(0.2)  # let the sender thread catch up (newest frame wins otherwise)
         cmds = read_static_page(live.viewer.visualizer.window.get_scene())
-        moved = [c for c in cmds if c["type"] == "set_transform" and c["path"] == "/world/g1/robot/pelvis/metal/0"]
+        moved = [c for c in cmds if c["type"] == "set_transform" and c["path"] == "/world/g1/robot/pelvis/0"]
         np.testing.assert_allclose(np.array(moved[-1]["matrix"]).reshape(4, 4).T[:3, 3],
                                    rollout["body_q"][4, 1, 0, :3] + live.scene.offsets[0], atol=1e-5)  # fmt: skip
         assert live.error is None

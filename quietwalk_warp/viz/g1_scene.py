@@ -105,24 +105,29 @@ class G1Scene:
         self.foot_body_index = [int(i) for i in foot_body_index]
         meshes = g1_link_meshes(mjcf, self.cfg.mesh_cell)
         self.batches: list[tuple[str, int, np.ndarray]] = []  # (batch path, body index, world rows)
-        all_rows = np.arange(k)
         for b, body in enumerate(body_names):
-            for lm in meshes.get(body, ()):
-                self._add(f"/g1/robot/{body}/{lm.part}", lm.vertices, lm.faces, lm.color, b, all_rows)
-        for side, b in zip(("left", "right"), self.foot_body_index):
+            parts = list(meshes.get(body, ()))
+            if not parts:
+                continue
+            self._add(f"/g1/robot/{body}", parts, b, np.arange(k))
+        for side, b in zip(("left", "right"), self.foot_body_index):  # shoes on the worlds that wear them
             for name in sorted(set(footwear)):
                 shoe = footwear_meshes(name, side, self.cfg.mesh_cell, mjcf)
                 if shoe:
-                    rows = np.array([j for j in range(k) if footwear[j] == name])
-                    self._add(f"/g1/footwear/{name}/{side}", shoe[0].vertices, shoe[0].faces, shoe[0].color, b, rows)
+                    self._add(f"/g1/footwear/{name}/{side}", list(shoe), b, np.flatnonzero(np.asarray(footwear) == name))
         import trimesh
 
         disc = trimesh.creation.cylinder(radius=1.0, height=1.0, sections=24)
         self.viewer.log_mesh("/g1/contact/mesh", disc.vertices, disc.faces, color=CONTACT_COLOR, opacity=0.7)
         self._draw_ground(surface, ground_x)
 
-    def _add(self, path, vertices, faces, color, body: int, rows: np.ndarray) -> None:
-        self.viewer.log_mesh(path + "/mesh", vertices, faces, color=color)
+    def _add(self, path: str, parts: list, body: int, rows: np.ndarray) -> None:
+        """One batch: the parts (LinkMesh) merged into one mesh with vertex colours, one instance per world row."""
+        offsets = np.cumsum([0] + [len(p.vertices) for p in parts[:-1]])
+        v = np.concatenate([p.vertices for p in parts])
+        f = np.concatenate([p.faces + o for p, o in zip(parts, offsets)])
+        c = np.concatenate([np.tile(p.color, (len(p.vertices), 1)) for p in parts])
+        self.viewer.log_mesh(path + "/mesh", v, f, color=(1.0, 1.0, 1.0), vertex_colors=c)
         self.batches.append((path, body, rows))
 
     def _draw_ground(self, surface, ground_x) -> None:

@@ -135,7 +135,7 @@ def read_static_page(html: str) -> list[dict]:
 
 
 # ------------------------------------------------------------------------------------------------ objects
-def _geometry_json(vertices: np.ndarray, faces: np.ndarray) -> dict:
+def _geometry_json(vertices: np.ndarray, faces: np.ndarray, vertex_colors: np.ndarray | None = None) -> dict:
     v = np.asarray(vertices, dtype=np.float32).reshape(-1, 3)
     f = np.asarray(faces).reshape(-1, 3)
     if len(v) < 65536:
@@ -144,31 +144,38 @@ def _geometry_json(vertices: np.ndarray, faces: np.ndarray) -> dict:
     else:
         index = {"itemSize": 1, "type": "Uint32Array", "normalized": False,
                  "array": umsgpack.Ext(_EXT_U32, np.ascontiguousarray(f, dtype="<u4").tobytes())}  # fmt: skip
-    position = {"itemSize": 3, "type": "Float32Array", "normalized": False, "array": _f32(v)}
-    return {"uuid": _uid(), "type": "BufferGeometry", "data": {"attributes": {"position": position}, "index": index}}
+    attributes = {"position": {"itemSize": 3, "type": "Float32Array", "normalized": False, "array": _f32(v)}}
+    if vertex_colors is not None:  # 3 bytes a vertex (normalized Uint8)
+        c = np.clip(np.round(np.asarray(vertex_colors, dtype=np.float64).reshape(-1, 3) * 255), 0, 255)
+        attributes["color"] = {"itemSize": 3, "type": "Uint8Array", "normalized": True,
+                               "array": umsgpack.Ext(0x12, c.astype(np.uint8).tobytes())}  # fmt: skip
+    return {"uuid": _uid(), "type": "BufferGeometry", "data": {"attributes": attributes, "index": index}}
 
 
-def _material_json(color, opacity: float = 1.0, flat: bool = True) -> dict:
+def _material_json(color, opacity: float = 1.0, flat: bool = True, vertex_colors: bool = False) -> dict:
     return {"uuid": _uid(), "type": "MeshPhongMaterial", "color": rgb_int(color), "flatShading": bool(flat),
-            "shininess": 15, "side": 2, "transparent": bool(opacity < 1.0), "opacity": float(opacity)}  # fmt: skip
+            "shininess": 15, "side": 2, "transparent": bool(opacity < 1.0), "opacity": float(opacity),
+            "vertexColors": bool(vertex_colors)}  # fmt: skip
 
 
 class InstancedGroup(mg.Object):
     """A meshcat object: a Group of ``K`` meshes ``i0 .. i{K-1}`` sharing one geometry, each with its own material
-    colour (K, 3) and initial 4x4 transform (K, 4, 4); tracks named ``i{k}.position`` etc. animate them."""
+    colour (K, 3) and initial 4x4 transform (K, 4, 4); tracks named ``i{k}.position`` etc. animate them. Optional
+    ``vertex_colors`` (V, 3) in [0, 1] are multiplied by each instance's colour."""
 
-    def __init__(self, vertices, faces, colors, matrices, opacity: float = 1.0, flat: bool = True):
+    def __init__(self, vertices, faces, colors, matrices, opacity: float = 1.0, flat: bool = True,
+                 vertex_colors=None):  # fmt: skip
         self.uuid = _uid()  # meshcat Object without a geometry/material pair: lower() writes the whole group
-        self.vertices, self.faces = vertices, faces
+        self.vertices, self.faces, self.vertex_colors = vertices, faces, vertex_colors
         self.matrices = np.asarray(matrices, dtype=np.float64).reshape(-1, 4, 4)
         self.colors = np.broadcast_to(np.asarray(colors, dtype=np.float64).reshape(-1, 3), (len(self.matrices), 3))
         self.opacity, self.flat = float(opacity), bool(flat)
 
     def lower(self):
-        geom = _geometry_json(self.vertices, self.faces)
+        geom = _geometry_json(self.vertices, self.faces, self.vertex_colors)
         materials, children = [], []
         for k, mat in enumerate(self.matrices):
-            m = _material_json(self.colors[k], self.opacity, self.flat)
+            m = _material_json(self.colors[k], self.opacity, self.flat, self.vertex_colors is not None)
             materials.append(m)
             children.append({"uuid": _uid(), "type": "Mesh", "name": f"i{k}", "geometry": geom["uuid"],
                              "material": m["uuid"], "matrix": mat.T.ravel().tolist()})  # fmt: skip

@@ -140,7 +140,7 @@ class ViewerMeshcat(ViewerBase):
             self._vis, self._server = start_loopback_server(zmq_url)
         self._meshes: dict[str, tuple[np.ndarray, np.ndarray, tuple, float]] = {}
         for name, (v, f) in _prototypes().items():
-            self._meshes[name] = (v, f, (0.7, 0.7, 0.7), 1.0)
+            self._meshes[name] = (v, f, (0.7, 0.7, 0.7), 1.0, None)
         self._batches: dict[str, _Batch] = {}
         self._camera_targets: dict[int, np.ndarray] = {}
         self._times: list[float] = []
@@ -233,13 +233,17 @@ class ViewerMeshcat(ViewerBase):
 
     # ------------------------------------------------------------------------------------------------ ViewerBase
     def log_mesh(self, name, points, indices, normals=None, uvs=None, texture=None, hidden=False,
-                 backface_culling=True, color=None, roughness=None, metallic=None, dynamic=False, opacity=None):  # fmt: skip
+                 backface_culling=True, color=None, roughness=None, metallic=None, dynamic=False, opacity=None,
+                 vertex_colors=None):  # fmt: skip
+        """Register a mesh prototype (``vertex_colors`` (V, 3) in [0, 1]: an extension of ViewerBase's signature;
+        such meshes are not decimated)."""
         from .g1_meshes import cluster_decimate
 
         v = np.asarray(_np(points), dtype=np.float32).reshape(-1, 3)
         f = np.asarray(_np(indices), dtype=np.int64).reshape(-1, 3)
+        vc = None if vertex_colors is None else np.asarray(vertex_colors, dtype=np.float64).reshape(len(v), 3)
         cell = 0.0
-        if len(f) > self.max_mesh_faces:
+        if len(f) > self.max_mesh_faces and vc is None:
             cell = float(np.max(np.ptp(v, axis=0))) / 200.0
             while len(f) > self.max_mesh_faces and cell > 0:
                 dv, df = cluster_decimate(v, f, cell)
@@ -248,7 +252,7 @@ class ViewerMeshcat(ViewerBase):
                     break
                 cell *= 1.4
         self._meshes[self._qualify(name)] = (v, f.astype(np.int32), tuple(color or (0.7, 0.7, 0.7)),
-                                             1.0 if opacity is None else float(opacity))  # fmt: skip
+                                             1.0 if opacity is None else float(opacity), vc)  # fmt: skip
 
     def log_instances(self, name, mesh, xforms, scales, colors, materials, hidden=False, opacities=None):
         name, mesh = self._qualify(name), self._qualify(mesh)
@@ -341,11 +345,12 @@ class ViewerMeshcat(ViewerBase):
             b.live_hidden = hidden
         if hidden:
             return
-        v, f, color, opacity = self._meshes[b.mesh]
+        v, f, color, opacity, vc = self._meshes[b.mesh]
         col = np.tile(color, (len(pos), 1)) if col is None else col
         for k in range(b.live_count, len(pos)):  # new instances
-            vis[f"{b.path}/{k}"].set_object(mg.TriangularMeshGeometry(v, f),
-                                            mg.MeshPhongMaterial(color=rgb_int(col[k]), opacity=opacity))  # fmt: skip
+            vis[f"{b.path}/{k}"].set_object(mg.TriangularMeshGeometry(v, f, color=vc),
+                                            mg.MeshPhongMaterial(color=rgb_int(col[k]), opacity=opacity,
+                                                                 vertexColors=vc is not None))  # fmt: skip
         for k in range(len(pos), b.live_count):  # instances gone this frame
             vis[f"{b.path}/{k}"].set_transform(np.diag([HIDDEN_SCALE] * 3 + [1.0]))
         if b.live_colors is not None:
@@ -365,7 +370,7 @@ class ViewerMeshcat(ViewerBase):
             frames = [(i, fr) for i, fr in frames if len(fr[0])]
             if not frames or b.mesh not in self._meshes:
                 continue
-            v, f, color, opacity = self._meshes[b.mesh]
+            v, f, color, opacity, vc = self._meshes[b.mesh]
             n_inst, n_t = max(len(fr[0]) for _, fr in frames), len(frames)
             P, Q = np.zeros((n_t, n_inst, 3)), np.tile(_IDENTITY_Q, (n_t, n_inst, 1))
             S, C = np.full((n_t, n_inst, 3), HIDDEN_SCALE), np.tile(np.asarray(color, np.float64), (n_t, n_inst, 1))
@@ -378,7 +383,8 @@ class ViewerMeshcat(ViewerBase):
                     C[j, :k] = c
             if np.all(S <= HIDDEN_SCALE):
                 continue
-            self._vis[b.path].set_object(InstancedGroup(v, f, C[0], transform_matrices(P[0], Q[0], S[0]), opacity))
+            self._vis[b.path].set_object(InstancedGroup(v, f, C[0], transform_matrices(P[0], Q[0], S[0]), opacity,
+                                                        vertex_colors=vc))  # fmt: skip
             if n_t < 2:
                 continue
             t = times[[i for i, _ in frames]] if len(times) else np.arange(n_t, dtype=np.float64)
