@@ -65,8 +65,9 @@ def test_screenshot_shows_the_robot(tmp_path):
     page = tmp_path / "scene.html"
     info = write_rollout_html(rollout, page, max_frames=10, autoplay=False)  # frame 0 stays on screen
     # the same page without the robots (and shoes): what the scene looks like behind them
+    robot = ("/world/g1/robot/", "/world/g1/footwear/")
     keep = [c for c in read_static_page(page.read_text())
-            if not (c["type"] == "set_object" and c["path"].startswith(("/world/g1/robot/", "/world/g1/footwear/")))]  # fmt: skip
+            if not (c["type"] == "set_object" and c["path"].startswith(robot))]
     empty = tmp_path / "empty.html"
     empty.write_text(static_page([umsgpack.packb(c, force_float_precision="single") for c in keep]))
 

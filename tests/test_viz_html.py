@@ -317,3 +317,13 @@ def test_g1_live_viewer_from_an_env(rollout):
         assert live.error is None
     finally:
         live.close()
+
+
+def test_viewer_flags_cost_nothing_when_off():
+    from quietwalk_warp.viz.commands import add_viewer_arguments, live_viewer_from_args
+
+    parser = argparse.ArgumentParser()
+    add_viewer_arguments(parser)
+    args = parser.parse_args([])
+    assert args.viewer == "none" and live_viewer_from_args(args, env=None) is None
+    assert parser.parse_args(["--viewer", "meshcat", "--zmq-url", "tcp://127.0.0.1:6001"]).viewer == "meshcat"

@@ -95,7 +95,8 @@ class G1Scene:
     """Camera pivot height [m]."""
 
     def __init__(self, viewer: ViewerMeshcat, body_names, foot_body_index, footwear, surface, lanes, starts=None,
-                 ground_x=(-1.0, 3.0), cfg: SceneConfig | None = None, mjcf: str | None = None, follow: bool = True):  # fmt: skip
+                 ground_x=(-1.0, 3.0), cfg: SceneConfig | None = None, mjcf: str | None = None,
+                 follow: bool = True):  # fmt: skip
         self.viewer, self.cfg, self.follow = viewer, cfg or SceneConfig(), bool(follow)
         self.lanes = np.asarray(lanes, dtype=np.float64).reshape(-1, 3)
         k = len(self.lanes)
@@ -114,7 +115,8 @@ class G1Scene:
             for name in sorted(set(footwear)):
                 shoe = footwear_meshes(name, side, self.cfg.mesh_cell, mjcf)
                 if shoe:
-                    self._add(f"/g1/footwear/{name}/{side}", list(shoe), b, np.flatnonzero(np.asarray(footwear) == name))
+                    rows = np.flatnonzero(np.asarray(footwear) == name)
+                    self._add(f"/g1/footwear/{name}/{side}", list(shoe), b, rows)
         import trimesh
 
         disc = trimesh.creation.cylinder(radius=1.0, height=1.0, sections=24)
@@ -136,8 +138,8 @@ class G1Scene:
         pos = self.lanes + np.array([(x0 + x1) / 2, 0.0, -thick / 2])
         scale = np.tile([x1 - x0, w * 0.98, thick], (len(pos), 1))
         colors = np.array([SURFACE_COLORS.get(s, (0.82, 0.82, 0.82)) for s in surface])
-        self.viewer.log_instances("/g1/ground", "__box__", np.concatenate([pos, np.tile([0, 0, 0, 1.0], (len(pos), 1))], 1),
-                                  scale, colors, None)  # fmt: skip
+        xforms = np.concatenate([pos, np.tile([0.0, 0.0, 0.0, 1.0], (len(pos), 1))], axis=1)
+        self.viewer.log_instances("/g1/ground", "__box__", xforms, scale, colors, None)
 
     def camera(self) -> tuple[np.ndarray, np.ndarray]:
         """A view of all worlds from the front right, above the robots' hips; returns ``(eye, target)`` [m]."""
@@ -201,12 +203,14 @@ def parse_worlds(worlds, num_worlds: int) -> list[int]:
         raise ValueError("worlds: empty selection")
     bad = [w for w in worlds if not 0 <= w < num_worlds]
     if bad:
-        raise ValueError(f"worlds: index {bad[0]} out of range: the rollout has {num_worlds} worlds (0..{num_worlds - 1})")
+        raise ValueError(f"worlds: index {bad[0]} out of range: the rollout has {num_worlds} worlds "
+                         f"(0..{num_worlds - 1})")
     return worlds
 
 
 def write_rollout_html(arrays: dict, path, worlds=None, max_frames: int = 500, meta: dict | None = None,
-                       cfg: SceneConfig | None = None, mjcf: str | None = None, autoplay: bool = True) -> dict:  # fmt: skip
+                       cfg: SceneConfig | None = None, mjcf: str | None = None,
+                       autoplay: bool = True) -> dict:  # fmt: skip
     """Write a rollout as one self-contained HTML page (meshcat animation) a person can open offline and scrub.
 
     Args:
@@ -234,7 +238,8 @@ def write_rollout_html(arrays: dict, path, worlds=None, max_frames: int = 500, m
         meta = json.loads(str(arrays["meta"]))
     for key in ("body_q", "foot_pos", "contact", cfg.grf_key):
         if key not in arrays:
-            raise ValueError(f"rollout: missing array {key!r} (the viewer needs body_q, foot_pos, contact, {cfg.grf_key})")
+            raise ValueError(f"rollout: missing array {key!r} (the viewer needs body_q, foot_pos, contact, "
+                             f"{cfg.grf_key})")
     if not isinstance(max_frames, (int, np.integer)) or max_frames < 2:
         raise ValueError(f"max_frames must be an integer >= 2, got {max_frames!r}")
     body_q = np.asarray(arrays["body_q"])

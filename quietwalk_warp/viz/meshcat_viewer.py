@@ -391,8 +391,9 @@ class ViewerMeshcat(ViewerBase):
             Q = continuous_quaternions(Q)
             tracks = []
             for k in range(n_inst):
-                for prop, jstype, values in (("position", "vector3", P[:, k]), ("quaternion", "quaternion", Q[:, k]),
-                                             ("scale", "vector3", S[:, k]), ("material.color", "color", C[:, k])):  # fmt: skip
+                props = (("position", "vector3", P[:, k]), ("quaternion", "quaternion", Q[:, k]),
+                         ("scale", "vector3", S[:, k]), ("material.color", "color", C[:, k]))
+                for prop, jstype, values in props:
                     if np.ptp(values, axis=0).max() > self.tolerance:
                         keep = reduce_keys(t, values, self.tolerance)
                         tracks.append(track(f"i{k}.{prop}", jstype, t[keep], values[keep]))
