@@ -17,6 +17,9 @@ def _add_demo(sub) -> None:
                    help="velocity command for the policy (default 1.0 0 0)")  # fmt: skip
     p.add_argument("--grf-model", default=None, help="GRF PINN checkpoint (default: the shipped C1 weights, if present)")
     p.add_argument("--no-html", action="store_true", help="skip the meshcat HTML recording")
+    from .viz.commands import add_viewer_arguments
+
+    add_viewer_arguments(p)
     p.add_argument("--out", default="out/demo", help="output folder (default out/demo)")
 
     def run(args):
@@ -57,7 +60,8 @@ def build_parser() -> argparse.ArgumentParser:
 _COMMAND_MODULES: list[str] = ["quietwalk_warp.rl.commands", "quietwalk_warp.assets.commands",
                                 "quietwalk_warp.acoustics.commands",
                                 "quietwalk_warp.grf.collect",
-                                "quietwalk_warp.grf.commands"]
+                                "quietwalk_warp.grf.commands",
+                                "quietwalk_warp.viz.commands"]
 
 
 def main(argv: list[str] | None = None) -> int:

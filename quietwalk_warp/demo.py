@@ -105,6 +105,9 @@ def main(args) -> int:
     env = G1Env(cfg)
     print(f"  env built in {time.perf_counter() - t0:.1f} s")
     rec = RolloutRecorder(env)
+    from .viz.commands import live_viewer_from_args
+
+    live = live_viewer_from_args(args, env)
     obs = env.get_observations()
     steps = int(round(args.seconds / env.dt))
     t0 = time.perf_counter()
@@ -112,8 +115,13 @@ def main(args) -> int:
         for _ in range(steps):
             actions = policy(obs["policy"]) if policy is not None else torch.zeros(env.num_envs, env.num_actions)
             obs, _, _, _ = env.step(actions)
-            rec.record(grf_pred=predictor.predict(env.proprio_history) if predictor is not None else None)
+            pred = predictor.predict(env.proprio_history) if predictor is not None else None
+            rec.record(grf_pred=pred)
+            if live is not None:
+                live.update(grf_pred=pred)
     wall = time.perf_counter() - t0
+    if live is not None:
+        live.close()
     arrays = rec.arrays()
     mass = float(env.sim.model.body_mass.numpy().sum() / env.num_envs)
     metrics = rollout_metrics(arrays, env.dt, mass)

@@ -83,7 +83,8 @@ def _play(args) -> int:
     from .play import play
 
     metrics = play(args.checkpoint, num_envs=args.num_envs, device=args.device, seconds=args.seconds,
-                   command=tuple(args.command), record=args.record, json_path=args.json, html=args.html)  # fmt: skip
+                   command=tuple(args.command), record=args.record, json_path=args.json, html=args.html,
+                   viewer_args=args)  # fmt: skip
     print(json.dumps(metrics, indent=2))
     return 0
 
@@ -123,6 +124,9 @@ def register(sub) -> None:
     p.add_argument("--record", default=None, help="save the rollout (.rollout.npz) here")
     p.add_argument("--html", default=None, help="write a meshcat HTML recording here")
     p.add_argument("--json", default=None, help="write the metrics JSON here")
+    from ..viz.commands import add_viewer_arguments
+
+    add_viewer_arguments(p)
     p.set_defaults(func=_play)
 
     p = sub.add_parser("export", help="export a checkpoint's policy to TorchScript and ONNX (+ observation layout)")

@@ -45,7 +45,8 @@ def load_policy_any(path: str | Path):
 
 
 def play(path, *, num_envs: int = 64, device: str = "cpu", seconds: float = 20.0, command=(1.2, 0.0, 0.0),
-         record: str | None = None, json_path: str | None = None, html: str | None = None, seed: int = 0) -> dict:  # fmt: skip
+         record: str | None = None, json_path: str | None = None, html: str | None = None, seed: int = 0,
+         viewer_args=None) -> dict:  # fmt: skip
     from ..envs.g1 import G1Env
     from ..eval.rollout import RolloutRecorder
 
@@ -55,6 +56,9 @@ def play(path, *, num_envs: int = 64, device: str = "cpu", seconds: float = 20.0
     cfg.noise = dataclasses.replace(cfg.noise, enabled=False)
     env = G1Env(cfg)
     rec = RolloutRecorder(env, worlds=list(range(min(num_envs, 8)))) if (record or html) else None
+    from ..viz.commands import live_viewer_from_args
+
+    live = live_viewer_from_args(viewer_args, env) if viewer_args is not None else None
     steps = int(round(seconds / env.dt))
     obs = env.get_observations()
     err_v, err_w, falls, episodes = [], [], 0, 0
@@ -76,6 +80,10 @@ def play(path, *, num_envs: int = 64, device: str = "cpu", seconds: float = 20.0
             grf_sum += env.grf_mean
             if rec is not None:
                 rec.record()
+            if live is not None:
+                live.update()
+    if live is not None:
+        live.close()
     cat = lambda xs: torch.cat(xs).float().cpu().numpy() if xs else np.zeros(0)  # noqa: E731
     lv, la, ts = cat(landing), cat(err_v), cat(td_speed)
     metrics = {
