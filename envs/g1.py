@@ -382,11 +382,15 @@ class G1Env(VecEnv):
         d["log"] = {k: v.clone().cpu() for k, v in self._log.items()}
         d["generator"] = self.generator.get_state()
         d["num_envs"] = self.num_envs
+        d["footwear"] = list(self.footwear)
         return d
 
     def load_state_dict(self, d: dict) -> None:
         if d.get("num_envs") != self.num_envs:
             raise ValueError(f"env state: saved for {d.get('num_envs')} worlds, this env has {self.num_envs}")
+        if d.get("footwear", self.footwear) != list(self.footwear):  # re-dress the worlds as they were saved
+            self.sim.request_footwear(list(d["footwear"]))
+            self._switch_footwear(torch.ones(self.num_envs, dtype=torch.bool, device=self.device))
         for k in self._SNAPSHOT:
             getattr(self, k).copy_(d[k].to(self.device))
         wp.to_torch(self.sim.state_0.body_qd).copy_(d["_body_qd"].to(self.device))

@@ -108,6 +108,9 @@ class TrainConfig:
             raise ValueError("ppo.gamma / ppo.lam: must lie in (0, 1]")
         if (self.env.num_envs * p.num_steps_per_env) % p.num_mini_batches:
             raise ValueError("ppo.num_mini_batches: must divide num_envs * num_steps_per_env")
+        if any(s.footwear and set(s.footwear) != {"barefoot"} for s in self.curriculum) and \
+                self.env.foot_collision == "menagerie":  # fmt: skip
+            raise ValueError("env.foot_collision: 'menagerie' feet cannot wear the curriculum's shoes; use 'spheres'")
         last = -1
         for s in self.curriculum:
             if s.start_iteration < last:
@@ -158,11 +161,15 @@ def preset_g1_quiet(num_envs: int = 4096, device: str = "cuda:0") -> TrainConfig
     (``quietwalk train --grf-predictor``), else from the ground truth."""
     cfg = preset_g1_flat(num_envs, device)
     cfg.task = "g1-quiet"
+    cfg.env.foot_collision = "spheres"  # one model that every footwear can be written into
     cfg.curriculum += [
         CurriculumStage("quiet-1", 600, min_tracking=0.6, impact_alpha=2e-6),
         CurriculumStage("quiet-2", 900, min_tracking=0.6, impact_alpha=1e-5),
-        CurriculumStage("quiet-3", 1200, min_tracking=0.6, impact_alpha=3e-5),
+        CurriculumStage("shoes", 1200, min_tracking=0.6, impact_alpha=1e-5, footwear=("barefoot", "skate_shoe", "sneaker")),
+        CurriculumStage("all-footwear", 1500, min_tracking=0.6, impact_alpha=3e-5,
+                        footwear=("barefoot", "skate_shoe", "sneaker", "high_heel")),  # fmt: skip
     ]
+    cfg.max_iterations = 2000
     return cfg
 
 
