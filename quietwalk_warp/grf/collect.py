@@ -75,9 +75,12 @@ class SwayController:
 
 def collect(out: str | Path, *, policy: str | None = None, modes=None,
             num_envs: int = 8, seconds: float = 20.0, device: str = "cpu", seed: int = 0, footwear=("barefoot",),
-            test_modes_seed_offset: int = 1000, test_sessions_per_mode: int = 1, verbose: bool = True) -> Path:  # fmt: skip
+            surface=("flat",), test_footwear=None, test_surface=None, test_modes_seed_offset: int = 1000,
+            test_sessions_per_mode: int = 1, verbose: bool = True) -> Path:  # fmt: skip
     """Record ``num_envs`` worlds x ``seconds`` per motion mode into ``out`` (.h5), plus held-out test sessions
-    (other seeds) per mode. Returns the path."""
+    (other seeds) per mode. Training worlds cycle ``footwear`` and ``surface`` in lockstep (world i gets
+    footwear[i % F] and surface[i % S]); the test sessions use ``test_footwear`` x ``test_surface`` (default: the
+    training lists), so a pairing never seen in training can be held out. Returns the path."""
     from ..envs.config import g1_flat
     from ..envs.g1 import G1Env
     from .data import DatasetWriter
@@ -107,11 +110,13 @@ def collect(out: str | Path, *, policy: str | None = None, modes=None,
     writer = DatasetWriter(out, meta)
     t0 = time.perf_counter()
     try:
-        for split, n_sessions_seed in (("auto", seed), ("test", seed + test_modes_seed_offset)):
+        plan = (("auto", seed, tuple(footwear), tuple(surface)),
+                ("test", seed + test_modes_seed_offset, tuple(test_footwear or footwear), tuple(test_surface or surface)))
+        for split, n_sessions_seed, fw, sf in plan:
             for mi, mode in enumerate(modes):
                 worlds = num_envs if split == "auto" else max(1, min(num_envs, test_sessions_per_mode))
                 cfg = dataclasses.replace(env_cfg, num_envs=worlds, device=device, seed=n_sessions_seed + 17 * mi,
-                                          footwear=tuple(footwear))  # fmt: skip
+                                          footwear=fw, surface=sf, footwear_mix=None)  # fmt: skip
                 cfg.noise = dataclasses.replace(cfg.noise, enabled=False)
                 env = G1Env(cfg)
                 cmd = _mode_commands(mode, worlds, np.random.default_rng(n_sessions_seed + 31 * mi))
@@ -181,7 +186,9 @@ def _sessions(rows: dict[str, np.ndarray], worlds: int, min_steps: int = 25):
 
 def main(args) -> int:
     path = collect(args.out, policy=args.policy, modes=args.modes, num_envs=args.num_envs, seconds=args.seconds,
-                   device=args.device, seed=args.seed, footwear=tuple(args.footwear))  # fmt: skip
+                   device=args.device, seed=args.seed, footwear=tuple(args.footwear), surface=tuple(args.surface),
+                   test_footwear=args.test_footwear, test_surface=args.test_surface,
+                   test_sessions_per_mode=args.test_worlds)  # fmt: skip
     from .data import load_dataset
 
     ds = load_dataset(path)
@@ -200,5 +207,9 @@ def register(sub) -> None:
     p.add_argument("--seconds", type=float, default=20.0, help="seconds per mode")
     p.add_argument("--device", default="cpu")
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--footwear", nargs="+", default=["barefoot"])
+    p.add_argument("--footwear", nargs="+", default=["barefoot"], help="training worlds' footwear, cycled")
+    p.add_argument("--surface", nargs="+", default=["flat"], help="training worlds' surfaces, cycled with footwear")
+    p.add_argument("--test-footwear", nargs="+", default=None, help="held-out sessions' footwear (default: as train)")
+    p.add_argument("--test-surface", nargs="+", default=None, help="held-out sessions' surfaces (default: as train)")
+    p.add_argument("--test-worlds", type=int, default=2, help="held-out worlds per mode")
     p.set_defaults(func=main)
