@@ -1,0 +1,70 @@
+"""The quietwalk CLI end to end at tiny sizes: demo, bench (cpu), collect -> dataset, help texts, clear errors."""
+
+import json
+
+import numpy as np
+import pytest
+
+from quietwalk_warp.cli import build_parser, main
+
+
+def test_every_subcommand_has_help(capsys):
+    parser = build_parser()
+    sub = next(a for a in parser._actions if a.__class__.__name__ == "_SubParsersAction")
+    names = set(sub.choices)
+    assert {"demo", "bench", "train", "play", "export", "collect", "train-grf", "eval-grf", "noise", "view",
+            "assets"} <= names  # fmt: skip
+    for name in sorted(names):
+        with pytest.raises(SystemExit) as e:
+            main([name, "--help"] if name != "assets" else ["assets", "build", "--help"])
+        assert e.value.code == 0
+    assert "usage" in capsys.readouterr().out
+
+
+def test_demo_end_to_end(tmp_path, capsys):
+    out = tmp_path / "demo"
+    assert main(["demo", "--num-envs", "2", "--seconds", "0.4", "--out", str(out)]) == 0
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["steps"] == 20 and metrics["worlds"] == 2
+    assert abs(metrics["sum_grf_over_mg_second_half"] - 1.0) < 0.05
+    assert (out / "grf.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    with np.load(out / "demo.rollout.npz") as z:
+        assert z["grf"].shape == (20, 2, 2)
+    assert (out / "demo.html").stat().st_size > 100_000
+    assert "per-foot" not in capsys.readouterr().err
+
+
+def test_bench_cpu_end_to_end(tmp_path, capsys):
+    path = tmp_path / "bench.json"
+    assert main(["bench", "--device", "cpu", "--num-envs", "2", "--seconds", "0.3", "--json", str(path)]) == 0
+    result = json.loads(path.read_text())
+    row = result["results"][0]
+    assert result["device"] == "cpu" and result["versions"]["newton"] == "1.8.0"
+    assert row["num_envs"] == 2 and row["raw_newton_steps_per_s"] > 0 and row["env_steps_per_s"] > 0
+    assert 0 < row["env_over_raw"] < 2
+
+
+def test_collect_writes_a_valid_dataset(tmp_path):
+    from quietwalk_warp.grf.data import load_dataset
+
+    path = tmp_path / "d.h5"
+    assert main(["collect", str(path), "--num-envs", "2", "--seconds", "1", "--modes", "sway",
+                 "--test-worlds", "1"]) == 0  # fmt: skip
+    ds = load_dataset(path)
+    splits = {s.meta["split"] for s in ds.sessions}
+    assert splits == {"auto", "test"}
+    s = ds.sessions[0]
+    assert s.arrays["q"].shape[1] == 29 and s.arrays["grf"].shape[1] == 2 and s.arrays["grf_insole"].shape[1] == 2
+    assert "scripted" in ds.meta["controller"]
+    # qdd is the backward difference of the 50 Hz qd, as a robot logs it
+    np.testing.assert_allclose(s.arrays["qdd"][1:], np.diff(s.arrays["qd"], axis=0) * 50.0, rtol=1e-4, atol=1e-3)
+
+
+def test_clear_errors(capsys):
+    assert main(["demo", "--device", "cuda:7", "--seconds", "0.1"]) == 2
+    assert "device" in capsys.readouterr().err
+    assert main(["collect", "/tmp/x.h5", "--modes", "moonwalk"]) == 2
+    assert "moonwalk" in capsys.readouterr().err
+    assert main(["play", "/nonexistent/policy.pt"]) == 2
+    with pytest.raises(SystemExit):
+        main(["bench", "--num-envs", "0"])
