@@ -94,7 +94,7 @@ def main(args) -> int:
         mode = f"D1 policy ({policy_path.name}), command {tuple(args.command)}"
     else:
         cfg = g1_stand(num_envs=args.num_envs, device=args.device, seed=args.seed)
-        mode = "zero-action hold of the default pose (no shipped policy found)"
+        mode = "scripted weight shifts and squats (no walking policy shipped yet)"
     predictor, grf_path = None, Path(args.grf_model) if args.grf_model else MODELS / "grf_pinn_c1.pt"
     if args.grf_model or grf_path.is_file():
         from .grf.predictor import GRFPredictor
@@ -105,6 +105,10 @@ def main(args) -> int:
     env = G1Env(cfg)
     print(f"  env built in {time.perf_counter() - t0:.1f} s")
     rec = RolloutRecorder(env)
+    if policy is None:
+        from .grf.collect import SwayController
+
+        policy_fn = SwayController(env.num_envs, args.seed, env.device, "sway")
     from .viz.commands import live_viewer_from_args
 
     live = live_viewer_from_args(args, env)
@@ -113,7 +117,7 @@ def main(args) -> int:
     t0 = time.perf_counter()
     with torch.inference_mode():
         for _ in range(steps):
-            actions = policy(obs["policy"]) if policy is not None else torch.zeros(env.num_envs, env.num_actions)
+            actions = policy(obs["policy"]) if policy is not None else policy_fn(obs)
             obs, _, _, _ = env.step(actions)
             pred = predictor.predict(env.proprio_history) if predictor is not None else None
             rec.record(grf_pred=pred)

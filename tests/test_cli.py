@@ -26,7 +26,7 @@ def test_demo_end_to_end(tmp_path, capsys):
     assert main(["demo", "--num-envs", "2", "--seconds", "0.4", "--out", str(out)]) == 0
     metrics = json.loads((out / "metrics.json").read_text())
     assert metrics["steps"] == 20 and metrics["worlds"] == 2
-    assert abs(metrics["sum_grf_over_mg_second_half"] - 1.0) < 0.05
+    assert 0.8 < metrics["sum_grf_over_mg_second_half"] < 1.2  # scripted weight shifts: near m g on average
     assert (out / "grf.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     with np.load(out / "demo.rollout.npz") as z:
         assert z["grf"].shape == (20, 2, 2)
