@@ -114,6 +114,10 @@ def run_bench(device: str, num_envs: list[int], seconds: float = 3.0, what: str 
         from .kernels.bench_kernels import bench_kernels
 
         out["kernels"] = bench_kernels(device, sizes=tuple(num_envs), chains=foot_chains())
+        steps = {r["num_envs"]: r["env_step_ms"] for r in out["results"]}
+        for row in out["kernels"].get("results", []):
+            if row["batch"] in steps:  # the kernel's share of one env step at the same world count
+                row["share_of_env_step"] = round(row["warp_us"] / 1e3 / steps[row["batch"]], 4)
     return out
 
 
