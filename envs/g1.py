@@ -139,12 +139,12 @@ class G1Env(VecEnv):
         self.qd = jqd[:, 6:]
         self.base_pos = jq[:, :3]
         self.base_quat = jq[:, 3:7]
-        self.base_lin_vel = quat_rotate_inverse(self.base_quat, jqd[:, :3])
-        self.base_ang_vel = quat_rotate_inverse(self.base_quat, jqd[:, 3:6])
-        down = self._down
-        self.projected_gravity = quat_rotate_inverse(self.base_quat, down)
+        # one rotation for the three pelvis-frame vectors and one for both feet (fewer small torch ops per step)
+        world_vectors = torch.stack([jqd[:, :3], jqd[:, 3:6], self._down], dim=1)  # (N, 3, 3)
+        base = quat_rotate_inverse(self.base_quat[:, None, :], world_vectors)
+        self.base_lin_vel, self.base_ang_vel, self.projected_gravity = base.unbind(1)
         foot_quat = self._body_q[:, self.sim.foot_body, 3:7]
-        self.foot_gravity = quat_rotate_inverse(foot_quat, down[:, None, :].expand(-1, 2, -1))
+        self.foot_gravity = quat_rotate_inverse(foot_quat, self._down[:, None, :].expand(-1, 2, -1))
 
     def impact_forces(self) -> torch.Tensor:
         """Per-foot vertical forces [N] (N, 2) the impact term penalises: the plugged-in GRF predictor's, else the
@@ -234,9 +234,9 @@ class G1Env(VecEnv):
         count = dones.sum()
         per_s = self.episode_sums / ep_s.clamp(min=self.dt)[:, None]
         means = torch.sum(torch.where(dones[:, None], per_s, torch.zeros_like(per_s)), dim=0) / count.clamp(min=1)
-        for i, name in enumerate(self._reward_terms):
-            key = f"Episode_Reward/{name}"
-            self._log[key] = torch.where(count > 0, means[i], self._log[key])
+        keys = [f"Episode_Reward/{name}" for name in self._reward_terms]
+        previous = torch.stack([self._log[k] for k in keys])
+        self._log.update(zip(keys, torch.where(count > 0, means, previous).unbind(0)))
         n = float(self.num_envs)
         self._log["Episode_Termination/fall"] = fell.sum().float() / n
         self._log["Episode_Termination/time_out"] = time_out.sum().float() / n
