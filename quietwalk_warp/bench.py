@@ -59,24 +59,56 @@ def _time(fn, device: str, seconds: float, min_iters: int = 5) -> float:
     return (time.perf_counter() - start) / iters
 
 
+def _time_interleaved(fns: dict, device: str, seconds: float, block: int = 10) -> dict:
+    """Median seconds per call of each function, timed in alternating blocks so that load changes on a shared
+    machine hit every candidate alike."""
+    for fn in fns.values():
+        fn()
+    _sync(device)
+    samples = {k: [] for k in fns}
+    start = time.perf_counter()
+    while time.perf_counter() - start < seconds or len(next(iter(samples.values()))) < 3:
+        for k, fn in fns.items():
+            t0 = time.perf_counter()
+            for _ in range(block):
+                fn()
+            _sync(device)
+            samples[k].append((time.perf_counter() - t0) / block)
+    return {k: float(np.median(v)) for k, v in samples.items()}
+
+
 def bench_env(device: str, num_envs: int, seconds: float = 3.0) -> dict:
-    """Raw Newton stepping (same model, solver, substeps; captured; no PD/sensor/env) vs the full env step."""
+    """Raw Newton stepping vs the full env step, timed interleaved.
+
+    Raw: the same model and SolverMuJoCo, the same 10 substeps per control step, captured, on its own state buffers,
+    driven only by the PD kernel holding the default pose (so contacts stay those of a standing robot) -- no contact
+    readout, no env logic. Env: ``G1Env.step`` with fixed random actions (resets included, as in training).
+    """
     import torch
     import warp as wp
 
     from .envs.config import g1_flat
     from .envs.g1 import G1Env
+    from .kernels.pd import launch_pd
 
     cfg = g1_flat(num_envs=num_envs, device=device)
     t0 = time.perf_counter()
     env = G1Env(cfg)
     build_s = time.perf_counter() - t0
     sim = env.sim
+    raw = {"s0": sim.model.state(), "s1": sim.model.state(), "control": sim.model.control()}
+    with wp.ScopedDevice(device):
+        for name in ("joint_q", "joint_qd", "body_q", "body_qd"):
+            wp.copy(getattr(raw["s0"], name), getattr(sim.state_0, name))
+        hold = wp.clone(sim.q_des)
+        torque = wp.zeros_like(sim.torque)
 
     def raw_substeps():
         for _ in range(cfg.decimation):
-            sim.solver.step(sim.state_0, sim.state_1, sim.control, sim.contacts, cfg.sim_dt)
-            sim.state_0, sim.state_1 = sim.state_1, sim.state_0
+            s0 = raw["s0"]
+            launch_pd(s0.joint_q, s0.joint_qd, hold, sim.kp, sim.kd, sim.effort_limit, raw["control"].joint_f, torque)
+            sim.solver.step(s0, raw["s1"], raw["control"], sim.contacts, cfg.sim_dt)
+            raw["s0"], raw["s1"] = raw["s1"], raw["s0"]
 
     scope = env._warp_scope()
     with scope, wp.ScopedDevice(device):
@@ -84,17 +116,26 @@ def bench_env(device: str, num_envs: int, seconds: float = 3.0) -> dict:
         with wp.ScopedCapture(device=device, stream=env._stream) as cap:
             raw_substeps()
     raw_graph = cap.graph
-    raw_s = _time(lambda: wp.capture_launch(raw_graph, stream=env._stream), device, seconds)
     env.reset()
     gen = torch.Generator(device=env.device).manual_seed(0)
     actions = 0.3 * torch.randn(num_envs, env.num_actions, device=env.device, generator=gen)
-    env_s = _time(lambda: env.step(actions), device, seconds)
+    times = _time_interleaved({"raw": lambda: wp.capture_launch(raw_graph, stream=env._stream),
+                               "env": lambda: env.step(actions)}, device, 2 * seconds)  # fmt: skip
+    raw_s, env_s = times["raw"], times["env"]
+    # the same env holding its pose (offset actions, zero action: no falls, no resets): the env's own overhead
+    env.cfg.action_mode = "offset"
+    env.reset()
+    zeros = torch.zeros_like(actions)
+    hold_s = _time_interleaved({"raw": lambda: wp.capture_launch(raw_graph, stream=env._stream),
+                                "env": lambda: env.step(zeros)}, device, seconds)  # fmt: skip
     return {
         "num_envs": num_envs,
         "build_s": round(build_s, 2),
         "raw_newton_steps_per_s": round(num_envs / raw_s, 1),
         "env_steps_per_s": round(num_envs / env_s, 1),
         "env_over_raw": round(raw_s / env_s, 3),
+        "env_holding_steps_per_s": round(num_envs / hold_s["env"], 1),
+        "env_holding_over_raw": round(hold_s["raw"] / hold_s["env"], 3),
         "env_step_ms": round(env_s * 1e3, 3),
         "physics_substeps": cfg.decimation,
         "captured": cfg.use_graph,
