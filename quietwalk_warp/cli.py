@@ -49,6 +49,9 @@ def _add_bench(sub) -> None:
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="quietwalk", description="QuietWalk-Warp: quiet G1 walking on Warp + Newton")
     parser.add_argument("--version", action="store_true", help="print versions and exit")
+    parser.add_argument("--g1-mjcf", default=None, metavar="PATH",
+                        help="G1 MJCF to use for every command (default: $QUIETWALK_G1_MJCF, else the data wheel's "
+                        "menagerie g1.xml)")  # fmt: skip
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     _add_demo(sub)
     _add_bench(sub)
@@ -67,6 +70,14 @@ _COMMAND_MODULES: list[str] = ["quietwalk_warp.rl.commands", "quietwalk_warp.ass
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    if args.g1_mjcf:
+        import os
+        from pathlib import Path
+
+        if not Path(args.g1_mjcf).is_file():
+            print(f"quietwalk: error: --g1-mjcf: file not found: {args.g1_mjcf}", file=sys.stderr)
+            return 2
+        os.environ["QUIETWALK_G1_MJCF"] = str(Path(args.g1_mjcf).resolve())
     if args.version:
         from .bench import versions
 

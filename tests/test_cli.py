@@ -60,6 +60,16 @@ def test_collect_writes_a_valid_dataset(tmp_path):
     np.testing.assert_allclose(s.arrays["qdd"][1:], np.diff(s.arrays["qd"], axis=0) * 50.0, rtol=1e-4, atol=1e-3)
 
 
+def test_g1_mjcf_flag(capsys, monkeypatch, g1_mjcf):
+    monkeypatch.setenv("QUIETWALK_G1_MJCF", "")  # restored (unset) after the test; "" means the default model
+    assert main(["--g1-mjcf", "/nonexistent/g1.xml", "demo"]) == 2
+    assert "g1-mjcf" in capsys.readouterr().err
+    assert main(["--g1-mjcf", str(g1_mjcf), "--version"]) == 0
+    import os
+
+    assert os.environ["QUIETWALK_G1_MJCF"] == str(g1_mjcf.resolve())
+
+
 def test_clear_errors(capsys):
     assert main(["demo", "--device", "cuda:7", "--seconds", "0.1"]) == 2
     assert "device" in capsys.readouterr().err
