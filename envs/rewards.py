@@ -86,6 +86,11 @@ def feet_orientation(env: G1Env) -> torch.Tensor:
     return torch.sum(torch.square(env.foot_gravity[:, :, :2]), dim=(1, 2))
 
 
+def alive(env: G1Env) -> torch.Tensor:
+    """1 while the episode goes on: a positive baseline, so that ending an episode early never pays."""
+    return (~env.terminated).float()
+
+
 def termination(env: G1Env) -> torch.Tensor:
     """1 where the episode ended by a fall (not by timeout)."""
     return env.terminated.float()
@@ -101,6 +106,6 @@ REWARD_TERMS: dict[str, Callable] = {
     f.__name__: f
     for f in (
         track_lin_vel_xy, track_ang_vel_z, upright, lin_vel_z, ang_vel_xy, joint_deviation, energy, action_rate,
-        joint_acc, joint_limits, feet_air_time, foot_slip, feet_orientation, termination, impact,
+        joint_acc, joint_limits, feet_air_time, foot_slip, feet_orientation, alive, termination, impact,
     )
 }  # fmt: skip

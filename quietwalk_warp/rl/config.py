@@ -19,7 +19,7 @@ class PPOConfig:
     actor_hidden_dims: tuple[int, ...] = (512, 256, 128)
     critic_hidden_dims: tuple[int, ...] = (512, 256, 128)
     activation: str = "elu"
-    init_noise_std: float = 1.0
+    init_noise_std: float = 0.5  # unit actions ask for the full static effort: 1.0 makes robots fall at once
     obs_normalization: bool = True
     num_steps_per_env: int = 24
     num_learning_epochs: int = 5
