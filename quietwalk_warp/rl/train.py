@@ -176,7 +176,7 @@ class Trainer:
             track = self.tracking()
             if self.curriculum.update(self.iteration, env, track) and not self.quiet:
                 print(f"  curriculum: entering stage {self.curriculum.stage_name!r} at iteration {self.iteration}")
-            row = self._progress(collect, learn, steps_per_it, track, end, wall0, piece_start)
+            row = self._progress(collect, learn, steps_per_it, track, end, wall0, piece_start, time_budget_s)
             now = time.perf_counter()
             budget_over = time_budget_s is not None and now - wall0 > time_budget_s
             if (now - last_ckpt > cfg.checkpoint_every_s or self.iteration % cfg.checkpoint_every_iterations == 0
@@ -196,13 +196,16 @@ class Trainer:
                 raise RuntimeError("distributed: ranks hold different policy parameters after training")
         return self.history[-1] if self.history else {}
 
-    def _progress(self, collect, learn, steps_per_it, track, end, wall0, piece_start) -> dict:
+    def _progress(self, collect, learn, steps_per_it, track, end, wall0, piece_start, budget_s=None) -> dict:
         log = self.env._log
         rew = float(np.mean(self.runner.logger.rewbuffer)) if len(self.runner.logger.rewbuffer) else float("nan")
         ep_len = float(np.mean(self.runner.logger.lenbuffer)) if len(self.runner.logger.lenbuffer) else float("nan")
         sps = steps_per_it / (collect + learn)
         done_its = self.iteration - piece_start
-        eta = (time.perf_counter() - wall0) / max(done_its, 1) * (end - self.iteration)
+        elapsed = time.perf_counter() - wall0
+        eta = elapsed / max(done_its, 1) * (end - self.iteration)
+        if budget_s is not None:  # this piece stops at its time budget
+            eta = min(eta, max(budget_s - elapsed, 0.0))
         row = {
             "iteration": self.iteration, "steps": self.total_steps, "steps_per_s": round(sps, 1),
             "collect_s": round(collect, 3), "learn_s": round(learn, 3), "mean_reward": round(rew, 3),
