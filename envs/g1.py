@@ -270,10 +270,8 @@ class G1Env(VecEnv):
             zero(t)
         self._qd_prev.copy_(torch.where(m, self.qd, self._qd_prev))
         self.q_des.copy_(torch.where(m, self.q if cfg.action_mode == "delta" else self.default_q, self.q_des))
-        self.contact.copy_(torch.where(m, torch.zeros_like(self.contact), self.contact))
-        self.episode_length_buf.copy_(torch.where(mask, torch.zeros_like(self.episode_length_buf), self.episode_length_buf))
-        self._command_timer.copy_(torch.where(mask, torch.zeros_like(self._command_timer), self._command_timer))
-        zero(self.episode_sums)
+        for t in (self.contact, self.episode_length_buf, self._command_timer, self.episode_sums):
+            zero(t)
         frame, proprio = self._frames()
         self._policy_hist = torch.where(mask[:, None, None], frame[:, None, :].expand_as(self._policy_hist), self._policy_hist)
         self.proprio_history.copy_(

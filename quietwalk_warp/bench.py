@@ -45,20 +45,6 @@ def _sync(device: str) -> None:
         torch.cuda.synchronize(device)
 
 
-def _time(fn, device: str, seconds: float, min_iters: int = 5) -> float:
-    """Mean seconds per call over at least ``min_iters`` calls and about ``seconds`` of wall time."""
-    fn()
-    _sync(device)
-    iters, start = 0, time.perf_counter()
-    while iters < min_iters or time.perf_counter() - start < seconds:
-        fn()
-        iters += 1
-        if device != "cpu" and iters % 20 == 0:
-            _sync(device)
-    _sync(device)
-    return (time.perf_counter() - start) / iters
-
-
 def _time_interleaved(fns: dict, device: str, seconds: float, block: int = 10) -> dict:
     """Median seconds per call of each function, timed in alternating blocks so that load changes on a shared
     machine hit every candidate alike."""

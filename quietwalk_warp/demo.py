@@ -117,7 +117,7 @@ def main(args) -> int:
     t0 = time.perf_counter()
     with torch.inference_mode():
         for _ in range(steps):
-            actions = policy(obs["policy"]) if policy is not None else policy_fn(obs)
+            actions = (policy or policy_fn)(obs["policy"])
             obs, _, _, _ = env.step(actions)
             pred = predictor.predict(env.proprio_history) if predictor is not None else None
             rec.record(grf_pred=pred)

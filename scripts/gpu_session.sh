@@ -26,7 +26,7 @@ case "$mode" in
     python -m quietwalk_warp.cli train --preset "$PRESET" --num-envs "$NENV" --device cuda:0 --run-dir "$RUN" \
       --resume --time-budget "$secs" ${TRAIN_ARGS:-} 2>&1 | grep -v "^Module\|Could not find git" | tail -80
     python - <<PY
-from quietwalk_warp.rl.train import Trainer, read_checkpoint
+from quietwalk_warp.rl.train import read_checkpoint
 import torch, json
 ck = read_checkpoint("$RUN/checkpoint.pt")
 ck.pop("env_state", None)

@@ -56,7 +56,8 @@ class SwayController:
         self.t = 0.0
         self.dt = 0.02
 
-    def __call__(self, obs) -> torch.Tensor:
+    def __call__(self, obs_policy: torch.Tensor) -> torch.Tensor:
+        """Actions (N, 29) for the next step; called like a policy, the observation is ignored."""
         n = self.freq.shape[0]
         a = torch.zeros(n, 29, device=self.freq.device)
         w = 2 * math.pi * self.freq * self.t + self.phase
@@ -159,8 +160,7 @@ def _rollout(env, controller, steps: int) -> dict[str, np.ndarray]:
     obs = env.get_observations()
     with torch.inference_mode():
         for _ in range(steps):
-            obs, _, dones, _ = env.step(controller(obs["policy"]) if not isinstance(controller, SwayController)
-                                        else controller(obs))  # fmt: skip
+            obs, _, dones, _ = env.step(controller(obs["policy"]))
             for k, v in (("q", env.q), ("qd", env.qd), ("qdd", env.qdd), ("base_ang_vel", env.base_ang_vel),
                          ("projected_gravity", env.projected_gravity), ("grf", env.grf_mean),
                          ("contact", env.contact), ("command", env.commands), ("tau", env.torque)):  # fmt: skip
