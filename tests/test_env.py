@@ -9,12 +9,15 @@ import torch
 from quietwalk_warp.envs.config import G1EnvConfig, g1_flat, g1_stand
 from quietwalk_warp.envs.g1 import G1Env
 
+
 G = 9.81
+DEVICES = ["cpu"] + (["cuda:0"] if torch.cuda.is_available() else [])
 
 
-@pytest.fixture(scope="module")
-def stand_env():
-    return G1Env(g1_stand(num_envs=4))
+@pytest.fixture(scope="module", params=DEVICES)
+def stand_env(request):
+    """4 standing worlds on each device (CPU here; also cuda:0 where a GPU is present)."""
+    return G1Env(g1_stand(num_envs=4, device=request.param))
 
 
 def total_mass(env) -> float:
@@ -25,7 +28,7 @@ def test_standing_grf_equals_weight(stand_env):
     env = stand_env
     env.reset()
     z0 = env.base_pos[:, 2].clone()
-    zeros = torch.zeros(env.num_envs, env.num_actions)
+    zeros = torch.zeros(env.num_envs, env.num_actions, device=env.device)
     sums, heights = [], []
     for _ in range(100):  # 2 s at 50 Hz
         _, _, dones, _ = env.step(zeros)
@@ -48,7 +51,7 @@ def test_observation_groups_and_shapes(stand_env):
     assert set(obs.keys()) == {"policy", "privileged"}
     assert obs["policy"].shape == (4, 6 * (29 + 29 + 3 + 3 + 3 + 29))
     assert obs["privileged"].shape == (4, 3 + 2 + 2 + 2)
-    obs2, rew, dones, extras = env.step(torch.zeros(4, 29))
+    obs2, rew, dones, extras = env.step(torch.zeros(4, 29, device=env.device))
     assert rew.shape == (4,) and dones.shape == (4,)
     assert extras["time_outs"].shape == (4,)
     assert all(k.startswith(("Episode_Reward/", "Episode_Termination/", "Metrics/")) for k in extras["log"])
@@ -66,10 +69,10 @@ def test_subset_reset_touches_only_chosen_worlds(stand_env):
     env = stand_env
     env.reset()
     for _ in range(5):
-        env.step(0.5 * torch.ones(4, 29))
+        env.step(0.5 * torch.ones(4, 29, device=env.device))
     before = env._joint_q.clone()
     ep_before = env.episode_length_buf.clone()
-    mask = torch.tensor([False, True, False, True])
+    mask = torch.tensor([False, True, False, True], device=env.device)
     env.reset_worlds(mask)
     after = env._joint_q
     torch.testing.assert_close(after[~mask], before[~mask])
@@ -77,36 +80,36 @@ def test_subset_reset_touches_only_chosen_worlds(stand_env):
     assert torch.all(env.episode_length_buf[mask] == 0)
     assert not torch.allclose(after[mask], before[mask])
     with pytest.raises(ValueError, match="mask"):
-        env.reset_worlds(torch.ones(3, dtype=torch.bool))
+        env.reset_worlds(torch.ones(3, dtype=torch.bool, device=env.device))
 
 
 def test_nan_world_is_reset_alone(stand_env):
     env = stand_env
     env.reset()
-    env.step(torch.zeros(4, 29))
+    env.step(torch.zeros(4, 29, device=env.device))
     healthy = env._joint_q[[0, 1, 3]].clone()
     env._joint_qd[2, 8] = float("nan")
     count = int(env.non_finite_resets)
-    obs, rew, dones, extras = env.step(torch.zeros(4, 29))
+    obs, rew, dones, extras = env.step(torch.zeros(4, 29, device=env.device))
     assert dones.tolist() == [0, 0, 1, 0]
     assert int(env.non_finite_resets) == count + 1
     assert torch.isfinite(rew).all() and torch.isfinite(obs["policy"]).all()
     assert torch.isfinite(env._joint_q).all()
     # the healthy worlds moved on normally (tiny motion under the hold), not reset
     assert (env._joint_q[[0, 1, 3]] - healthy).abs().max() < 0.05
-    obs, rew, dones, _ = env.step(torch.zeros(4, 29))
+    obs, rew, dones, _ = env.step(torch.zeros(4, 29, device=env.device))
     assert not dones.any()
 
 
 def test_actions_with_nan_are_sanitised(stand_env):
     env = stand_env
     env.reset()
-    a = torch.zeros(4, 29)
+    a = torch.zeros(4, 29, device=env.device)
     a[1, 3] = float("nan")
     _, rew, dones, _ = env.step(a)
     assert torch.isfinite(rew).all() and not dones.any()
     with pytest.raises(ValueError, match="actions"):
-        env.step(torch.zeros(4, 28))
+        env.step(torch.zeros(4, 28, device=env.device))
 
 
 def test_determinism_under_seed():
@@ -164,6 +167,8 @@ def test_config_dict_round_trip():
 
 
 def test_cpu_device_never_touches_cuda(stand_env):
+    if stand_env.cfg.device != "cpu":
+        pytest.skip("the CPU case")
     assert stand_env.device.type == "cpu"
     assert stand_env.sim.model.device.is_cpu
     assert math.isclose(stand_env.dt, 0.02)

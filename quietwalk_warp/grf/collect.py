@@ -98,7 +98,7 @@ def collect(out: str | Path, *, policy: str | None = None, modes=None,
     if policy:
         from ..rl.play import load_policy_any
 
-        act, env_cfg = load_policy_any(policy)
+        act, env_cfg = load_policy_any(policy, device)
         controller = f"policy:{Path(policy).name}"
     else:
         act, env_cfg = None, g1_flat(num_envs=num_envs, device=device, action_mode="offset")
@@ -117,7 +117,8 @@ def collect(out: str | Path, *, policy: str | None = None, modes=None,
             for mi, mode in enumerate(modes):
                 worlds = num_envs if split == "auto" else max(1, min(num_envs, test_sessions_per_mode))
                 cfg = dataclasses.replace(env_cfg, num_envs=worlds, device=device, seed=n_sessions_seed + 17 * mi,
-                                          footwear=fw, surface=sf, footwear_mix=None)  # fmt: skip
+                                          footwear=fw, surface=sf, footwear_mix=None,
+                                          foot_collision="auto")  # shoes need the 8-sphere feet  # fmt: skip
                 cfg.noise = dataclasses.replace(cfg.noise, enabled=False)
                 env = G1Env(cfg)
                 cmd = _mode_commands(mode, worlds, np.random.default_rng(n_sessions_seed + 31 * mi))

@@ -37,8 +37,10 @@ def policy_layout(env_cfg) -> dict:
     }  # fmt: skip
 
 
-def build_actor_from_checkpoint(ckpt_path: str | Path):
-    """The trained actor (rsl-rl MLPModel, CPU, eval mode) and the checkpoint's training config."""
+def build_actor_from_checkpoint(ckpt_path: str | Path, device: str = "cpu"):
+    """The trained actor (rsl-rl MLPModel on ``device``, eval mode) and the checkpoint's training config.
+
+    A one-world env on ``device`` gives the observation layout (on a GPU machine pass its CUDA device)."""
     from rsl_rl.algorithms import PPO
 
     from ..envs.g1 import G1Env
@@ -47,11 +49,11 @@ def build_actor_from_checkpoint(ckpt_path: str | Path):
 
     ckpt = read_checkpoint(ckpt_path)
     cfg = TrainConfig.from_dict(ckpt["train_config"])
-    env_cfg = dataclasses.replace(cfg.env, num_envs=1, device="cpu")
+    env_cfg = dataclasses.replace(cfg.env, num_envs=1, device=device)
     env = G1Env(env_cfg)
     rsl = cfg.ppo.to_rsl_rl()
     rsl["multi_gpu"] = None
-    alg = PPO.construct_algorithm(env.get_observations(), env, rsl, "cpu")
+    alg = PPO.construct_algorithm(env.get_observations(), env, rsl, device)
     alg.load(ckpt["alg"], {"actor": True}, strict=True)
     actor = alg.get_policy()
     actor.eval()

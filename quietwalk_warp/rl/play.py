@@ -15,8 +15,10 @@ import torch
 from ..io import atomic_write_json
 
 
-def load_policy_any(path: str | Path):
-    """(policy callable, env config) from a training checkpoint (.pt with our format) or a TorchScript export."""
+def load_policy_any(path: str | Path, device: str = "cpu"):
+    """(policy callable, env config) from a training checkpoint (.pt with our format) or a TorchScript export.
+
+    A checkpoint's actor runs on ``device`` (the rollout's device); a TorchScript export runs on the CPU."""
     from ..envs.config import g1_flat
     from .export import build_actor_from_checkpoint, load_exported_policy
     from .train import CHECKPOINT_FORMAT
@@ -30,13 +32,13 @@ def load_policy_any(path: str | Path):
     except Exception:
         is_ckpt = False
     if is_ckpt:
-        actor, cfg, _ = build_actor_from_checkpoint(path)
+        actor, cfg, _ = build_actor_from_checkpoint(path, device)
 
         from tensordict import TensorDict
 
         def policy(obs):
             with torch.no_grad():
-                return actor(TensorDict({"policy": obs.to("cpu")}, batch_size=[obs.shape[0]])).to(obs.device)
+                return actor(TensorDict({"policy": obs.to(device)}, batch_size=[obs.shape[0]])).to(obs.device)
 
         return policy, cfg.env
     policy, meta = load_exported_policy(path)
@@ -50,7 +52,7 @@ def play(path, *, num_envs: int = 64, device: str = "cpu", seconds: float = 20.0
     from ..envs.g1 import G1Env
     from ..eval.rollout import RolloutRecorder
 
-    policy, env_cfg = load_policy_any(path)
+    policy, env_cfg = load_policy_any(path, device)
     cfg = dataclasses.replace(env_cfg, num_envs=num_envs, device=device, seed=seed, reset_yaw=False)
     cfg.commands = dataclasses.replace(cfg.commands, fixed=tuple(float(c) for c in command))
     cfg.noise = dataclasses.replace(cfg.noise, enabled=False)
