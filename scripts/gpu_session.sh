@@ -4,7 +4,9 @@
 #   EXTRA="GitPython==3.2.1 gitdb==4.0.12 smmap==5.0.3 h5py==3.16.0" bash ../shared/gpu/prepare.sh
 # The staged Warp has no CPU kernel compiler: run CPU-side steps (export, CPU tests) on the developer machine.
 #   bash scripts/gpu_session.sh bench            # device info, raw Newton vs env, kernels -> $OUT/bench.json
+#   bash scripts/gpu_session.sh check            # versions + the CUDA tests (those that need no CPU Warp kernels)
 #   bash scripts/gpu_session.sh train SECONDS    # one resumable D1 training piece -> $OUT (light checkpoint, export)
+#   bash scripts/gpu_session.sh finish           # play metrics + walking GRF datasets (<16 MiB each) -> $OUT
 set -uo pipefail
 mode=${1:-bench}
 RUN=${RUN:-/tmp/qw/d1}
@@ -14,10 +16,26 @@ mkdir -p "$RUN" "$OUT"
 nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader
 python -m quietwalk_warp.cli --version
 case "$mode" in
+  check)
+    python -c "import warp, newton, mujoco, mujoco_warp, torch; print('warp', warp.__version__, 'newton', newton.__version__, 'mujoco', mujoco.__version__, 'torch', torch.__version__, torch.version.cuda)"
+    timeout "${TEST_TIMEOUT:-200}" python -m pytest -q -p no:cacheprovider -k "cuda and not cpu_equals" \
+      tests/test_env.py tests/test_kernels_dls.py tests/test_kernels_contact_jacobian.py tests/test_kernels_impact.py \
+      tests/test_kernels_capture.py 2>&1 | tee "$OUT/cuda_tests.txt" | tail -25
+    ;;
+  finish)
+    CK="$RUN/checkpoint.pt"
+    python -m quietwalk_warp.cli play "$CK" --device cuda:0 --num-envs 256 --seconds 20 --json "$OUT/play_d1.json" 2>&1 | tail -20
+    i=0
+    for modes in "forward backward" "lateral turn" "mixed"; do
+      i=$((i + 1))
+      python -m quietwalk_warp.cli collect "$OUT/grf_walk_$i.h5" --policy "$CK" --modes $modes --device cuda:0 \
+        --num-envs ${COLLECT_WORLDS:-12} --seconds 20 --seed $((100 * i)) --footwear barefoot sneaker skate_shoe \
+        --surface flat concrete carpet --test-footwear high_heel --test-surface wood 2>&1 | grep -v "linesearch\|warn_overflow" | tail -8
+    done
+    ;;
   bench)
-    python -m quietwalk_warp.cli bench env --device cuda:0 --num-envs "${COUNTS:-1024,4096,8192}" --seconds 3 \
-      --json "$OUT/bench.json" 2>&1 | tail -60
-    python -m quietwalk_warp.cli bench kernels --device cuda:0 --num-envs 4096,65536 --json "$OUT/bench_kernels.json" 2>&1 | tail -40 || true
+    python -m quietwalk_warp.cli bench all --device cuda:0 --num-envs "${COUNTS:-1024,4096,8192}" --seconds 3 \
+      --json "$OUT/bench.json" 2>&1 | tail -80
     ;;
   train)
     secs=${2:-480}
