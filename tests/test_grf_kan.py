@@ -5,7 +5,7 @@ import pytest
 import torch
 from scipy.interpolate import BSpline
 
-from quietwalk_warp.grf.kan import KAN, KANLayer, bspline_bases, uniform_knots
+from quietwalk_warp.grf.kan import KAN, KANLayer, bspline_bases, uniform_cubic_bases, uniform_knots
 
 
 def _cox_de_boor(i: int, k: int, t: np.ndarray, x: float) -> float:
@@ -31,6 +31,28 @@ def test_bases_match_direct_recursion_and_scipy(grid_size, order):
         np.testing.assert_allclose(got[:, j], np.nan_to_num(ref), rtol=0, atol=1e-12)
 
 
+@pytest.mark.parametrize("grid_size, grid_range", [(5, (-2.0, 2.0)), (8, (-1.0, 3.0))])
+def test_closed_form_cubic_equals_recursion_with_derivatives(grid_size, grid_range):
+    """The layer's fast path (closed-form cardinal cubic) equals Cox-de Boor on the uniform knots, values and first
+    and second derivatives (the PINN differentiates twice), also outside the grid and at the knots themselves."""
+    lo, hi = grid_range
+    h = (hi - lo) / grid_size
+    knots = uniform_knots(grid_size, 3, grid_range)
+    x = torch.cat([torch.linspace(lo - 5 * h, hi + 5 * h, 4001, dtype=torch.float64), knots]).requires_grad_()
+    fast = uniform_cubic_bases(x, lo, h, grid_size + 3)
+    ref = bspline_bases(x, knots, 3)
+    torch.testing.assert_close(fast, ref, rtol=0, atol=1e-12)
+    w = torch.randn(grid_size + 3, dtype=torch.float64)
+    (d_fast,) = torch.autograd.grad((fast @ w).sum(), x, create_graph=True)
+    (d_ref,) = torch.autograd.grad((ref @ w).sum(), x, create_graph=True)
+    interior = torch.ones_like(x, dtype=torch.bool)
+    interior[-knots.numel():] = False  # the recursion's derivative is one-sided at a knot; compare elsewhere
+    torch.testing.assert_close(d_fast[interior], d_ref[interior], rtol=0, atol=1e-9)
+    (dd_fast,) = torch.autograd.grad(d_fast.sum(), x)
+    (dd_ref,) = torch.autograd.grad(d_ref.sum(), x)
+    torch.testing.assert_close(dd_fast[interior], dd_ref[interior], rtol=0, atol=1e-7)
+
+
 def test_partition_of_unity_inside_grid():
     knots = uniform_knots(5, 3, (-2.0, 2.0))
     x = torch.linspace(-2.0, 1.999, 101, dtype=torch.float64)
@@ -43,7 +65,7 @@ def test_layer_equals_per_edge_sum():
     with torch.no_grad():
         layer.spline_weight.normal_()
     x = torch.randn(7, 4, dtype=torch.float64) * 1.5
-    t = layer.knots.double().numpy()
+    t = uniform_knots(5, 3, (-2.0, 2.0)).numpy()  # exact knots (the float32 buffer is rounded)
     expected = np.zeros((7, 3))
     for b in range(7):
         for o in range(3):

@@ -48,6 +48,30 @@ def bspline_bases(x: torch.Tensor, knots: torch.Tensor, spline_order: int) -> to
     return bases
 
 
+def uniform_cubic_bases(x: torch.Tensor, lo: float, h: float, num_bases: int,
+                        basis_index: torch.Tensor | None = None) -> torch.Tensor:
+    """The cubic B-spline bases on the uniform knots ``lo + h * (j - 3)``, j = 0 .. num_bases + 3, in closed form.
+
+    On uniform knots every basis is a translate of the cardinal cubic B-spline: with s = |u - j - 2| and u the
+    position in knot spacings, B_j = ((2 - s)_+^3 - 4 (1 - s)_+^3) / 6. Equal to :func:`bspline_bases` on
+    :func:`uniform_knots` (``spline_order=3``), in a few elementwise ops instead of the recursion's dozens (the
+    GRF predictor's hot path); C^2, so forward-mode and double backward work as before.
+
+    Args:
+        basis_index: optional cached ``arange(num_bases)`` in ``x``'s dtype and device (saves a kernel per call).
+
+    Returns:
+        Shape (..., num_bases).
+    """
+    j = basis_index if basis_index is not None else torch.arange(num_bases, dtype=x.dtype, device=x.device)
+    t = (x.unsqueeze(-1) - lo) / h + 1.0 - j  # u - j - 2 with u = (x - (lo - 3h)) / h
+    s = torch.where(t >= 0.0, t, -t)  # |t| with a one-sided derivative at 0 (abs' zero subgradient there would
+    # zero the second derivative at the knots)
+    a = (2.0 - s).clamp_min(0.0)
+    b = (1.0 - s).clamp_min(0.0)
+    return (a * a * a - 4.0 * (b * b * b)) * (1.0 / 6.0)
+
+
 class KANLayer(nn.Module):
     """One KAN layer: ``in_features`` -> ``out_features`` through learnable per-edge functions.
 
@@ -90,6 +114,7 @@ class KANLayer(nn.Module):
         self.grid_range = (float(grid_range[0]), float(grid_range[1]))
         self.num_bases = grid_size + spline_order
         self.register_buffer("knots", uniform_knots(grid_size, spline_order, self.grid_range).float())
+        self.register_buffer("basis_index", torch.arange(self.num_bases, dtype=torch.float32), persistent=False)
         self.base_weight = nn.Parameter(torch.empty(out_features, in_features))
         self.spline_weight = nn.Parameter(torch.empty(out_features, in_features, self.num_bases))
         if base_init == "kaiming":
@@ -99,7 +124,11 @@ class KANLayer(nn.Module):
         nn.init.normal_(self.spline_weight, std=spline_init_scale / (in_features**0.5))
 
     def bases(self, x: torch.Tensor) -> torch.Tensor:
-        """B-spline bases of each input, shape (..., in_features, grid_size + spline_order)."""
+        """B-spline bases of each input, shape (..., in_features, grid_size + spline_order) (cubic: closed form)."""
+        if self.spline_order == 3:
+            lo, hi = self.grid_range
+            j = self.basis_index if self.basis_index.dtype == x.dtype else None
+            return uniform_cubic_bases(x, lo, (hi - lo) / self.grid_size, self.num_bases, j)
         return bspline_bases(x, self.knots.to(x.dtype), self.spline_order)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
