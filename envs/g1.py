@@ -19,6 +19,7 @@ from tensordict import TensorDict
 from rsl_rl.env import VecEnv
 
 from ..devices import resolve_device
+from ..kernels.impact import impact_reward
 from . import g1_model
 from .config import G1EnvConfig
 from .rewards import REWARD_TERMS
@@ -112,7 +113,8 @@ class G1Env(VecEnv):
         self.landing_force, self._touchdown_speed = z(n, 2), z(n, 2)
         self.terminated = z(n, dtype=torch.bool)
         self.episode_length_buf = z(n, dtype=torch.long)
-        self.impact_alpha = torch.full((n,), cfg.rewards.impact_alpha, device=d)
+        self.impact_alpha = wp.to_torch(self.sim.impact_alpha)  # (N,) [1/N^2], read by the graph (write in place)
+        self._impact_reward_gt = wp.to_torch(self.sim.impact_reward_gt)
         self._policy_hist = z(n, cfg.history_length, self._policy_frame_dim())
         self.proprio_history = z(n, cfg.history_length, 3 * j + 6)
         self._reward_terms = {k: (REWARD_TERMS[k], w) for k, w in cfg.rewards.weights.items() if w != 0.0}
@@ -152,8 +154,12 @@ class G1Env(VecEnv):
         return self.grf_provider(self) if self.grf_provider is not None else self.grf_max
 
     def impact_reward(self) -> torch.Tensor:
-        f = self.impact_forces()
-        return -self.impact_alpha * torch.sum(f * f, dim=1)
+        """-alpha (f_L^2 + f_R^2) (N,): the ground-truth one was computed in the physics graph; with a GRF predictor
+        plugged in, the Warp impact kernel runs on its forces."""
+        if self.grf_provider is None:
+            return self._impact_reward_gt
+        f = self.grf_provider(self)
+        return impact_reward(f.to(torch.float32).contiguous(), self.impact_alpha)
 
     # ------------------------------------------------------------------------------------------------ VecEnv
     def get_observations(self) -> TensorDict:

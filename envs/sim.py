@@ -31,6 +31,7 @@ import warp as wp
 import newton
 
 from ..kernels.observations import launch_grf_accumulate, launch_sole_state
+from ..kernels.impact import launch_impact_reward
 from ..kernels.pd import launch_pd
 from . import g1_model, surfaces
 from .config import G1EnvConfig
@@ -187,7 +188,9 @@ class G1Sim:
     Attributes (Warp arrays, N = num worlds):
         q_des (N, 29) [rad] PD targets; kp, kd, effort_limit (29,) gains [N m/rad, N m s/rad] and limits [N m];
         torque (N, 29) [N m] last substep's PD torque; grf_last/grf_max/grf_mean (N, 2) [N] per-foot vertical force;
-        sole_point (N, 2) vec3 [m] sole centre in the foot frame; sole_pos/sole_vel (N, 2) vec3 [m, m/s] world.
+        sole_point (N, 2) vec3 [m] sole centre in the foot frame; sole_pos/sole_vel (N, 2) vec3 [m, m/s] world;
+        impact_alpha (N,) [1/N^2] and impact_reward_gt (N,) = -alpha (f_L^2 + f_R^2) from grf_max, both written in the
+        captured step (the env's impact reward on ground truth costs no launch of its own).
 
     Footwear and surfaces (host side, per world): ``footwear``/``surface`` (N,) names, ``sole_drop`` (N,) [m],
     ``world_mass`` (N,) [kg], ``foot_shapes`` (N, 2, K) shape indices, ``foot_collision``, ``spheres_per_foot`` K.
@@ -257,6 +260,8 @@ class G1Sim:
             self.torque = wp.zeros((n, g1_model.NUM_JOINTS), dtype=float)
             self.grf_last = wp.zeros((n, 2), dtype=float)
             self.grf_max = wp.zeros((n, 2), dtype=float)
+            self.impact_alpha = wp.full(n, float(cfg.rewards.impact_alpha), dtype=float)  # [1/N^2] per world
+            self.impact_reward_gt = wp.zeros(n, dtype=float)  # -alpha (f_L^2 + f_R^2) from grf_max, in the graph
             self.grf_mean = wp.zeros((n, 2), dtype=float)
             self.sole_point = wp.array(np.tile(np.asarray(g1_model.SOLE_CENTER, np.float32), (n, 2, 1)), dtype=wp.vec3)
             self.sole_pos = wp.zeros((n, 2), dtype=wp.vec3)
@@ -410,6 +415,7 @@ class G1Sim:
             self.state_0.body_q, self.state_0.body_qd, self.model.body_com, self.foot_body_wp, self.bodies_per_world,
             self.sole_point, self.sole_pos, self.sole_vel,
         )  # fmt: skip
+        launch_impact_reward(self.grf_max, self.impact_alpha, self.impact_reward_gt)
 
     def capture(self, stream=None) -> None:
         """Run one control step eagerly (compiles kernels, warms buffers), then capture the next as a graph.

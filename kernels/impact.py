@@ -11,7 +11,7 @@ import torch
 import warp as wp
 from quietwalk_warp.kernels._torch import FLOAT_DTYPES, check_tensor, launch, warp_arg, warp_device_of
 
-__all__ = ["impact_reward", "impact_reward_reference", "impact_reward_torch"]
+__all__ = ["impact_reward", "impact_reward_reference", "impact_reward_torch", "launch_impact_reward"]
 
 
 @wp.kernel(enable_backward=False)
@@ -38,6 +38,12 @@ def _overload(scalar):
 
 
 _KERNELS = {torch.float32: _overload(wp.float32), torch.float64: _overload(wp.float64)}
+
+
+def launch_impact_reward(f: wp.array, alpha: wp.array, out: wp.array) -> None:
+    """r = −α (f_L² + f_R²) on Warp arrays (float32): f (N, 2) [N], alpha (N,) [1/N²], out (N,). For launches inside
+    a captured graph (the env computes the ground-truth impact reward in its physics graph: no extra launch)."""
+    wp.launch(_KERNELS[torch.float32], dim=f.shape[0], inputs=[f, alpha, 1, 0.0], outputs=[out], device=f.device)
 
 
 def impact_reward(f: torch.Tensor, alpha: torch.Tensor | float, out: torch.Tensor | None = None) -> torch.Tensor:

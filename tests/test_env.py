@@ -172,3 +172,22 @@ def test_cpu_device_never_touches_cuda(stand_env):
     assert stand_env.device.type == "cpu"
     assert stand_env.sim.model.device.is_cpu
     assert math.isclose(stand_env.dt, 0.02)
+
+
+def test_impact_reward_per_world_alpha_ground_truth_and_provider(stand_env):
+    """r_impact = -alpha_w (f_L^2 + f_R^2): on the ground truth (computed inside the captured step) and on the forces
+    of a plugged-in GRF provider (Warp kernel), alpha per world."""
+    env = stand_env
+    env.reset()
+    env.impact_alpha.copy_(torch.tensor([0.0, 1e-5, 2e-5, 4e-5], device=env.device))
+    env.step(torch.zeros(4, 29, device=env.device))
+    expected = -env.impact_alpha * (env.grf_max**2).sum(1)
+    torch.testing.assert_close(env.impact_reward(), expected, rtol=1e-5, atol=1e-9)
+    assert env.impact_reward()[0] == 0.0 and torch.all(env.impact_reward()[1:] < 0)
+    forces = torch.tensor([[100.0, 50.0], [10.0, 0.0], [0.0, 0.0], [300.0, 400.0]], device=env.device)
+    env.grf_provider = lambda e: forces
+    try:
+        torch.testing.assert_close(env.impact_reward(), -env.impact_alpha * (forces**2).sum(1))
+    finally:
+        env.grf_provider = None
+        env.impact_alpha.zero_()
