@@ -13,6 +13,7 @@ from quietwalk_warp.grf.data import (
     DatasetSchemaError,
     DatasetWriter,
     load_dataset,
+    load_datasets,
     split_sessions,
     validate_session,
 )
@@ -222,3 +223,30 @@ def test_insole_model_properties():
     np.testing.assert_allclose(exact, grf, rtol=1e-5, atol=1e-3)
     with pytest.raises(ValueError, match="cell_x"):
         InsoleModel(cell_x=(0.1, 0.2))
+
+
+def test_several_files_read_as_one(tmp_path, session):
+    """Scripted + walking recordings train one model: sessions concatenated with file-prefixed ids, the motion-mode
+    lists united and per-step mode indices remapped; differing rates and missing files are named."""
+    steps = session["q"].shape[0]
+    a, b = tmp_path / "a.h5", tmp_path / "b.h5"
+    with DatasetWriter(a, {"motion_modes": ["sway", "squat"]}) as w:
+        w.add_session(dict(session, motion_mode=np.arange(steps) % 2), dict(META, session="s"))
+    with DatasetWriter(b, {"motion_modes": ["forward", "squat"]}) as w:
+        w.add_session(dict(session, motion_mode=np.zeros(steps, dtype=np.int64)), dict(META, session="s"))
+        w.add_session(session, dict(META, session="t", split="test"))
+    ds = load_datasets([a, b])
+    assert [s.id for s in ds.sessions] == ["0:s", "1:s", "1:t"]
+    assert ds.motion_modes == ("sway", "squat", "forward") and len(ds.meta["sources"]) == 2
+    np.testing.assert_array_equal(ds.sessions[0].arrays["motion_mode"], np.arange(steps) % 2)
+    assert set(ds.sessions[1].arrays["motion_mode"].tolist()) == {2}  # "forward" in the united list
+    assert ds.sessions[2].meta["split"] == "test"
+    assert [s.id for s in load_datasets([a]).sessions] == ["s"]
+    with DatasetWriter(tmp_path / "fast.h5", rate_hz=100.0) as w:
+        w.add_session({k: v for k, v in session.items() if k != "time"}, META)
+    with pytest.raises(ValueError, match="different rates"):
+        load_datasets([a, tmp_path / "fast.h5"], expected_rate_hz=None)
+    with pytest.raises(FileNotFoundError, match="missing.h5"):
+        load_datasets([a, tmp_path / "missing.h5"])
+    with pytest.raises(ValueError, match="no dataset files"):
+        load_datasets([])

@@ -13,7 +13,7 @@ from pathlib import Path
 def _train(args: argparse.Namespace) -> int:
     from dataclasses import replace
 
-    from .data import load_dataset
+    from .data import load_datasets
     from .evaluate import evaluate_checkpoint, format_table
     from .train import GRFTrainConfig, train_ablation, train_grf
 
@@ -25,7 +25,7 @@ def _train(args: argparse.Namespace) -> int:
         overrides = json.loads(Path(args.config).read_text())
         config = GRFTrainConfig.from_dict({**config.to_dict(), **overrides})
         config = replace(config, device=args.device)
-    dataset = load_dataset(args.data)
+    dataset = load_datasets(args.data)
     out = Path(args.out)
     if args.ablation:
         results = train_ablation(dataset, out, config, resume=not args.no_resume)
@@ -46,10 +46,10 @@ def _train(args: argparse.Namespace) -> int:
 def _eval(args: argparse.Namespace) -> int:
     from quietwalk_warp.io import atomic_write_json
 
-    from .data import load_dataset
+    from .data import load_datasets
     from .evaluate import checkpoints_in, evaluate_checkpoint, format_table, plot_predictions
 
-    dataset = load_dataset(args.data)
+    dataset = load_datasets(args.data)
     results = {
         name: evaluate_checkpoint(path, dataset, split=args.split, target=args.target, device=args.device)
         for name, path in checkpoints_in(args.checkpoint).items()
@@ -96,7 +96,7 @@ def register(subparsers) -> None:
         "config.json and history.json to --out; with --ablation trains C1..C5 into --out/C1..C5 with the same seed "
         "and data. Prints Table I on the held-out (split='test') sessions if there are any.",
     )  # fmt: skip
-    p.add_argument("data", help="dataset file (.h5)")
+    p.add_argument("data", nargs="+", help="dataset file(s) (.h5); several are read as one")
     p.add_argument("--out", default="runs/grf", help="output folder (default runs/grf)")
     p.add_argument("--epochs", type=int, default=200, help="training epochs (default 200)")
     p.add_argument("--batch-size", type=int, default=256, help="windows per batch (default 256)")
@@ -118,7 +118,7 @@ def register(subparsers) -> None:
         "test sessions: overall and per motion mode; --plots writes predicted-vs-measured GRF plots.",
     )  # fmt: skip
     p.add_argument("checkpoint", help="best.pt, a run folder, or an ablation folder")
-    p.add_argument("data", help="dataset file (.h5)")
+    p.add_argument("data", nargs="+", help="dataset file(s) (.h5); several are read as one")
     p.add_argument("--plots", default=None, help="folder for predicted-vs-measured PNGs")
     p.add_argument(
         "--split", default="test", choices=("test", "val", "train"), help="sessions to evaluate (default test)"

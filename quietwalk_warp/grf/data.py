@@ -389,6 +389,39 @@ def load_dataset(path: str | os.PathLike, *, expected_rate_hz: float | None = RA
     return GRFDataset(meta, sessions)
 
 
+def load_datasets(paths, *, expected_rate_hz: float | None = RATE_HZ) -> GRFDataset:
+    """Read several dataset files as one (e.g. scripted and walking recordings): sessions in file order, ids
+    prefixed ``<file index>:``, ``motion_modes`` the union in first-seen order (per-step mode indices remapped);
+    the file metadata is the first file's, with ``sources`` listing every file's own metadata.
+
+    Raises:
+        ValueError: no paths, or files recorded at different rates.
+        FileNotFoundError / DatasetSchemaError: as :func:`load_dataset`, naming the file.
+    """
+    paths = [paths] if isinstance(paths, (str, os.PathLike)) else list(paths)
+    if not paths:
+        raise ValueError("load_datasets: no dataset files given")
+    parts = [load_dataset(p, expected_rate_hz=expected_rate_hz) for p in paths]
+    if len(parts) == 1:
+        return parts[0]
+    rates = {d.rate_hz for d in parts}
+    if len(rates) > 1:
+        raise ValueError(f"load_datasets: the files have different rates {sorted(rates)} Hz; resample first")
+    modes: list[str] = []
+    for d in parts:
+        modes += [m for m in d.motion_modes if m not in modes]
+    sessions = []
+    for i, d in enumerate(parts):
+        remap = np.asarray([modes.index(m) for m in d.motion_modes], dtype=np.int64)
+        for s in d.sessions:
+            arrays = dict(s.arrays)
+            if "motion_mode" in arrays:
+                arrays["motion_mode"] = remap[arrays["motion_mode"]].astype(arrays["motion_mode"].dtype)
+            sessions.append(Session(f"{i}:{s.id}", arrays, s.meta))
+    meta = {**parts[0].meta, "motion_modes": modes, "sources": [{"file": str(p), **d.meta} for p, d in zip(paths, parts)]}
+    return GRFDataset(meta, sessions)
+
+
 def split_sessions(dataset: GRFDataset, *, val_fraction: float = 0.2, seed: int = 0) -> dict[str, list[Session]]:
     """Assign whole sessions to train / val / test (no window crosses a session, so no temporal leakage).
 
