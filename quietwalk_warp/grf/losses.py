@@ -9,6 +9,11 @@ per sample and frame of the window, averaged over samples and frames (norms over
     L_swing  = || (1 - c) . (f~_pred - 0~) ||^2             c = f_gt > contact_threshold_n, 0~ = (0 - mu_f) / sigma_f
     L_smooth = 1/(H-1) sum_{t=2..H} || f_pred(t) - f_pred(t-1) ||^2 / sigma_f^2
 
+Optional, not in the paper: ``w_mass L_mass`` with L_mass = ||M_theta(q) - M_sim(q)||_F^2 / ||M_sim(q)||_F^2 on poses from the
+training data, M_sim the rigid-body (MJCF) joint-space mass matrix (:func:`mass_prior_loss`). The GRF losses alone
+leave M(q) unidentified (tau_eff can absorb any error of M q''); this prior ties the learned M(q) to the robot's CAD
+inertia while the KAN stays free to correct it where the data insists. Weight 0 (default) is the paper's loss.
+
 Two documented scalings of the paper's terms (each a fixed positive rescaling, i.e. a reparametrised weight):
 L_dyn divides each joint's residual by its effort limit (hip 88/139, knee 139, ankle 50, wrist 5 N m) so that one
 weight balances all joints; L_smooth divides by sigma_f^2 (``normalise_smooth``; False gives the paper's N^2
@@ -32,13 +37,14 @@ class LossWeights:
     dyn: float = 1.0
     swing: float = 1.0
     smooth: float = 0.1
+    mass: float = 0.0  # the rigid-body mass-matrix prior (not in the paper; 0 = off)
 
     def __post_init__(self):
-        for name in ("grf", "dyn", "swing", "smooth"):
+        for name in ("grf", "dyn", "swing", "smooth", "mass"):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and value >= 0):
                 raise ValueError(f"LossWeights.{name}: must be a number >= 0, got {value!r}")
-        if self.grf == self.dyn == self.swing == self.smooth == 0:
+        if self.grf == self.dyn == self.swing == self.smooth == self.mass == 0:
             raise ValueError("LossWeights: all weights are zero")
 
 
@@ -49,12 +55,18 @@ class LossConfig:
     weights: LossWeights = field(default_factory=LossWeights)
     contact_threshold_n: float = 20.0
     normalise_smooth: bool = True
+    mass_prior_poses: int = 1024  # training poses whose simulator M(q) is computed once (when weights.mass > 0)
+    mass_prior_batch: int = 128  # of those, poses per training step
 
     def __post_init__(self):
         if isinstance(self.weights, dict):
             self.weights = LossWeights(**self.weights)
         if not self.contact_threshold_n >= 0:
             raise ValueError(f"LossConfig.contact_threshold_n: must be >= 0, got {self.contact_threshold_n}")
+        for name in ("mass_prior_poses", "mass_prior_batch"):
+            value = getattr(self, name)
+            if not (isinstance(value, int) and value >= 1):
+                raise ValueError(f"LossConfig.{name}: must be an int >= 1, got {value!r}")
 
 
 def ablation_weights(name: str, base: LossWeights | None = None) -> LossWeights:
@@ -110,3 +122,10 @@ def grf_pinn_loss(
         l_smooth = out.force.new_zeros(())
     total = w.grf * l_grf + w.dyn * l_dyn + w.swing * l_swing + w.smooth * l_smooth
     return total, {"grf": l_grf, "dyn": l_dyn, "swing": l_swing, "smooth": l_smooth}
+
+
+def mass_prior_loss(mass_fn, q: torch.Tensor, reference: torch.Tensor) -> torch.Tensor:
+    """Mean relative squared Frobenius error ||M(q) - M_ref||_F^2 / ||M_ref||_F^2 over poses q (P, n), with
+    ``mass_fn`` q -> M (P, n, n) and ``reference`` (P, n, n) [kg m^2]."""
+    diff = mass_fn(q) - reference
+    return (diff.square().sum((-2, -1)) / reference.square().sum((-2, -1))).mean()

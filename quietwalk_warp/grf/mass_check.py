@@ -12,8 +12,9 @@ import numpy as np
 import torch
 
 
-def simulator_mass_matrices(q: np.ndarray, mjcf: str | None = None) -> np.ndarray:
-    """(P, 29, 29) [kg m^2] joint block of the floating-base G1 mass matrix at joint positions ``q`` (P, 29)."""
+def simulator_mass_matrices(q: np.ndarray, mjcf: str | None = None, device: str = "cpu") -> np.ndarray:
+    """(P, 29, 29) [kg m^2] joint block of the floating-base G1 mass matrix at joint positions ``q`` (P, 29),
+    evaluated by Newton on ``device``."""
     import warp as wp
 
     import newton
@@ -28,7 +29,7 @@ def simulator_mass_matrices(q: np.ndarray, mjcf: str | None = None) -> np.ndarra
     b.add_mjcf(str(g1_mjcf_path(mjcf)), ignore_classes=["collision"], enable_self_collisions=False)
     scene = newton.ModelBuilder()
     scene.replicate(b, q.shape[0])
-    model = scene.finalize(device="cpu")
+    model = scene.finalize(device=device)
     joint_q = model.joint_q.numpy().reshape(q.shape[0], COORDS_PER_WORLD)
     joint_q[:, 7:] = q
     model.joint_q.assign(joint_q.reshape(-1))

@@ -29,7 +29,7 @@ from quietwalk_warp.io import atomic_torch_save, atomic_write_json, git_revision
 
 from .data import LABEL_FIELDS, RATE_HZ, GRFDataset, load_dataset, split_sessions
 from .dynamics import effort_limits, nominal_mass_matrix
-from .losses import ABLATIONS, LossConfig, LossWeights, ablation_weights, grf_pinn_loss
+from .losses import ABLATIONS, LossConfig, LossWeights, ablation_weights, grf_pinn_loss, mass_prior_loss
 from .model import GRFPINN, GRFModelConfig
 from .windows import WindowSet
 
@@ -188,6 +188,21 @@ def _checkpoint(model, config, stats, epoch, val, extra) -> dict:
     }
 
 
+def _mass_prior(train_set: WindowSet, config: GRFTrainConfig, device, log) -> tuple[torch.Tensor, torch.Tensor]:
+    """(q (P, 29), M_sim(q) (P, 29, 29)) on ``device`` for P training poses drawn under the seed (the simulator's
+    joint-space mass matrix of the MJCF the env uses, ``mass_check.simulator_mass_matrices``)."""
+    from .data import FEATURE_SLICES
+    from .mass_check import simulator_mass_matrices
+
+    t0 = time.perf_counter()
+    rows = train_set.features.shape[0]
+    pick = torch.randperm(rows, generator=torch.Generator().manual_seed(config.seed + 7))[: config.loss.mass_prior_poses]
+    q = train_set.features[pick.to(train_set.features.device)][:, FEATURE_SLICES["q"]].detach().float().cpu()
+    m_sim = simulator_mass_matrices(q.numpy(), device=str(device) if device.type == "cpu" else f"cuda:{device.index or 0}")
+    log(f"mass prior: simulator M(q) at {len(q)} training poses ({time.perf_counter() - t0:.1f} s)")
+    return q.to(device), torch.as_tensor(m_sim, dtype=torch.float32, device=device)
+
+
 def _comparable(d: dict) -> dict:
     return {k: v for k, v in d.items() if k not in ("epochs", "device")}
 
@@ -232,6 +247,7 @@ def train_grf(
         model.dls_damping = config.model.dls_damping
     optimizer = torch.optim.Adam(model.parameters(), lr=config.lr)
     generator = torch.Generator(device="cpu").manual_seed(config.seed)
+    mass_prior = _mass_prior(train_set, config, device, log) if config.loss.weights.mass > 0 else None
     extra = {
         "dataset": {"meta": dataset.meta, **{f"{k}_sessions": [s.id for s in v] for k, v in splits.items()}},
         "modes": train_set.mode_names,
@@ -265,6 +281,11 @@ def train_grf(
             batch = train_set.gather(idx)
             out = model(batch["features"])
             total, terms = _loss(model, out, batch["labels"], stats, config)
+            if mass_prior is not None:
+                q_m, m_ref = mass_prior
+                pick = torch.randint(len(q_m), (config.loss.mass_prior_batch,), generator=generator).to(device)
+                terms["mass"] = mass_prior_loss(model.dynamics.mass_matrix, q_m[pick], m_ref[pick])
+                total = total + config.loss.weights.mass * terms["mass"]
             optimizer.zero_grad(set_to_none=True)
             total.backward()
             if config.grad_clip_norm is not None:
@@ -287,7 +308,8 @@ def train_grf(
         atomic_write_json(out_dir / "history.json", history)
         log(
             f"epoch {epoch + 1}/{config.epochs}  train {train_terms['loss']:.4f} (grf {train_terms['grf']:.4f} "
-            f"dyn {train_terms['dyn']:.4f} swing {train_terms['swing']:.4f} smooth {train_terms['smooth']:.4f})  "
+            f"dyn {train_terms['dyn']:.4f} swing {train_terms['swing']:.4f} smooth {train_terms['smooth']:.4f}"
+            + (f" mass {train_terms['mass']:.4f}" if "mass" in train_terms else "") + ")  "
             f"val {val['loss']:.4f} rmse {val['grf_rmse']:.2f} N  {record['seconds']:.1f} s"
             + ("  *" if best_epoch == epoch else "")
         )
