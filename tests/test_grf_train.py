@@ -188,6 +188,10 @@ def test_cli_ablation_train_eval_plots(tmp_path, capsys):
     assert "L RMSE" in text and "C5 (-smooth)" in text
     assert len(list((tmp_path / "plots").glob("*.png"))) == 2 + 5  # 2 test sessions + 5 scatter plots
     assert set(json.loads((tmp_path / "m.json").read_text())) == set(ABLATIONS)
+    assert run("eval-grf", out / "C1", data, "--no-per-mode", "--mass-check", "--json", tmp_path / "c1.json") == 0
+    assert "learned M(q) vs newton.eval_mass_matrix" in capsys.readouterr().out
+    check = json.loads((tmp_path / "c1.json").read_text())["C1"]["mass_matrix"]
+    assert 0 < check["learned_rel_frobenius_mean"] and 0 < check["nominal_rel_frobenius_mean"] < 0.5
 
 
 def test_predictor_as_env_grf_provider(trained):

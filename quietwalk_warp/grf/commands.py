@@ -58,9 +58,32 @@ def _eval(args: argparse.Namespace) -> int:
     if args.plots:
         paths = plot_predictions(results, args.plots)
         print(f"wrote {len(paths)} plot(s) to {args.plots}")
+    report = {name: r.to_dict() for name, r in results.items()}
+    if args.mass_check:
+        for name, path in checkpoints_in(args.checkpoint).items():
+            report[name]["mass_matrix"] = check = _mass_check(path, dataset, args)
+            print(f"{name}: learned M(q) vs newton.eval_mass_matrix on {check['poses']} {args.split} poses: relative "
+                  f"Frobenius {check['learned_rel_frobenius_mean']:.3f} mean, {check['learned_rel_frobenius_p95']:.3f} "
+                  f"p95 (constant nominal M: {check['nominal_rel_frobenius_mean']:.3f})")  # fmt: skip
     if args.json:
-        atomic_write_json(args.json, {name: r.to_dict() for name, r in results.items()})
+        atomic_write_json(args.json, report)
     return 0
+
+
+def _mass_check(path, dataset, args, poses: int = 256) -> dict:
+    """The learned M(q)'s error at ``poses`` joint configurations drawn (seeded) from the evaluated split."""
+    import numpy as np
+
+    from .data import split_sessions
+    from .mass_check import mass_matrix_error
+    from .train import load_checkpoint
+
+    model, ckpt = load_checkpoint(path, args.device)
+    cfg = ckpt["config"]
+    sessions = split_sessions(dataset, val_fraction=cfg.get("val_fraction", 0.2), seed=cfg.get("split_seed", 0))
+    q = np.concatenate([s.arrays["q"] for s in sessions[args.split]])
+    q = q[np.random.default_rng(0).permutation(len(q))[:poses]]
+    return mass_matrix_error(model, q)
 
 
 def _import_log(args: argparse.Namespace) -> int:
@@ -128,6 +151,8 @@ def register(subparsers) -> None:
     )
     p.add_argument("--json", default=None, help="also write the metrics to this JSON file")
     p.add_argument("--no-per-mode", action="store_true", help="only the overall rows")
+    p.add_argument("--mass-check", action="store_true",
+                   help="also compare the learned M(q) with newton.eval_mass_matrix on 256 poses of the split")
     p.add_argument("--device", default="cpu", help="cpu or cuda:N (default cpu)")
     p.set_defaults(func=_eval)
 
