@@ -1,0 +1,27 @@
+"""The artifacts shipped in quietwalk_warp/models load, run and carry their provenance (what the demo relies on)."""
+
+import importlib.resources
+import json
+
+import torch
+
+from quietwalk_warp.grf.predictor import GRFPredictor
+from quietwalk_warp.rl.export import load_exported_policy
+
+MODELS = importlib.resources.files("quietwalk_warp.models")
+
+
+def test_d1_policy_loads_and_acts():
+    policy, meta = load_exported_policy(MODELS / "d1_policy.pt")
+    assert meta["obs"]["size"] == 6 * 96 and meta["action"]["size"] == 29 and meta["action_mode"] == "offset"
+    actions = policy(torch.zeros(3, meta["obs"]["size"]))
+    assert actions.shape == (3, 29) and torch.isfinite(actions).all()
+    assert meta["git"] and meta["iteration"] > 0 and meta["evaluation_cpu"]["results_by_command"]
+
+
+def test_grf_pinn_loads_and_predicts_forces():
+    predictor = GRFPredictor.from_checkpoint(MODELS / "grf_pinn_c1.pt", "cpu")
+    forces = predictor(torch.zeros(3, 6, 93))
+    assert forces.shape == (3, 2) and torch.isfinite(forces).all() and (forces >= 0).all()
+    meta = json.loads((MODELS / "grf_pinn_c1.json").read_text())
+    assert meta["git_revision_at_training"] and meta["metrics_test"] and meta["data"]
