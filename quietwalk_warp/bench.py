@@ -63,7 +63,7 @@ def _time_interleaved(fns: dict, device: str, seconds: float, block: int = 10) -
     return {k: float(np.median(v)) for k, v in samples.items()}
 
 
-def bench_env(device: str, num_envs: int, seconds: float = 3.0) -> dict:
+def bench_env(device: str, num_envs: int, seconds: float = 3.0, env_overrides: dict | None = None) -> dict:
     """Raw Newton stepping vs the full env step, timed interleaved.
 
     Raw: the same model and SolverMuJoCo, the same 10 substeps per control step, captured, on its own state buffers,
@@ -77,7 +77,7 @@ def bench_env(device: str, num_envs: int, seconds: float = 3.0) -> dict:
     from .envs.g1 import G1Env
     from .kernels.pd import launch_pd
 
-    cfg = g1_flat(num_envs=num_envs, device=device)
+    cfg = g1_flat(num_envs=num_envs, device=device, **(env_overrides or {}))
     t0 = time.perf_counter()
     env = G1Env(cfg)
     build_s = time.perf_counter() - t0
@@ -128,14 +128,18 @@ def bench_env(device: str, num_envs: int, seconds: float = 3.0) -> dict:
     }
 
 
-def run_bench(device: str, num_envs: list[int], seconds: float = 3.0, what: str = "env") -> dict:
+def run_bench(device: str, num_envs: list[int], seconds: float = 3.0, what: str = "env",
+              env_overrides: dict | None = None) -> dict:
+    """Env (raw Newton vs env step) and/or kernel timings; ``env_overrides`` are G1EnvConfig fields (e.g. solver
+    iterations) applied to both the raw and the env stepping."""
     from .devices import resolve_device
 
     device = resolve_device(device)
-    out = {"device": device, "device_name": device_name(device), "versions": versions(), "results": []}
+    out = {"device": device, "device_name": device_name(device), "versions": versions(), "results": [],
+           "env_overrides": dict(env_overrides or {})}
     if what in ("env", "all"):
         for n in num_envs:
-            out["results"].append(bench_env(device, n, seconds))
+            out["results"].append(bench_env(device, n, seconds, env_overrides))
     if what in ("kernels", "all"):
         from .envs.g1_model import foot_chains
         from .kernels.bench_kernels import bench_kernels
@@ -152,7 +156,9 @@ def main(args) -> int:
     counts = [int(x) for x in str(args.num_envs).split(",") if x.strip()]
     if not counts or min(counts) <= 0:
         raise SystemExit(f"--num-envs: expected positive integers, got {args.num_envs!r}")
-    result = run_bench(args.device, counts, args.seconds, args.what)
+    overrides = {k: v for k, v in {"solver_iterations": getattr(args, "solver_iterations", None),
+                                   "solver_ls_iterations": getattr(args, "ls_iterations", None)}.items() if v is not None}
+    result = run_bench(args.device, counts, args.seconds, args.what, overrides)
     text = json.dumps(result, indent=2, default=lambda o: float(o) if isinstance(o, np.floating) else str(o))
     print(text)
     if args.json:

@@ -37,6 +37,8 @@ def _add_bench(sub) -> None:
     p.add_argument("--num-envs", default="4", help="comma-separated world counts, e.g. 1024,4096,8192")
     p.add_argument("--seconds", type=float, default=3.0, help="timing window per measurement")
     p.add_argument("--json", default=None, help="also write the JSON here")
+    p.add_argument("--solver-iterations", type=int, default=None, help="env config override (default 10)")
+    p.add_argument("--ls-iterations", type=int, default=None, help="env config override (default 20)")
 
     def run(args):
         from . import bench

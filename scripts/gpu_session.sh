@@ -35,7 +35,7 @@ case "$mode" in
     ;;
   bench)
     python -m quietwalk_warp.cli bench all --device cuda:0 --num-envs "${COUNTS:-1024,4096,8192}" --seconds 3 \
-      --json "$OUT/bench.json" 2>&1 | tail -80
+      --json "$OUT/bench.json" ${BENCH_ARGS:-} 2>&1 | tail -80
     ;;
   train)
     secs=${2:-480}

@@ -36,8 +36,10 @@ def test_demo_end_to_end(tmp_path, capsys):
 
 def test_bench_cpu_end_to_end(tmp_path, capsys):
     path = tmp_path / "bench.json"
-    assert main(["bench", "--device", "cpu", "--num-envs", "2", "--seconds", "0.3", "--json", str(path)]) == 0
+    assert main(["bench", "--device", "cpu", "--num-envs", "2", "--seconds", "0.3", "--json", str(path),
+                 "--solver-iterations", "8"]) == 0  # fmt: skip
     result = json.loads(path.read_text())
+    assert result["env_overrides"] == {"solver_iterations": 8}
     row = result["results"][0]
     assert result["device"] == "cpu" and result["versions"]["newton"] == "1.8.0"
     assert row["num_envs"] == 2 and row["raw_newton_steps_per_s"] > 0 and row["env_steps_per_s"] > 0
