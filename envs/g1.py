@@ -125,6 +125,7 @@ class G1Env(VecEnv):
                                                 "Episode_Termination/non_finite", "Metrics/landing_force",
                                                 "Metrics/grf_max", "Metrics/touchdown_speed")})  # fmt: skip
         self.non_finite_resets = z((), dtype=torch.long)
+        self._log_zero = z(())
         self.footwear = list(self.sim.footwear)  # per-world names (set_footwear switches them at reset)
         self.surface = list(self.sim.surface)
         self._sole_drop = torch.as_tensor(self.sim.sole_drop, device=d)
@@ -236,6 +237,12 @@ class G1Env(VecEnv):
         self._log[key] = torch.where(count > 0, mean, self._log[key])
 
     def _log_episodes(self, dones, fell, time_out, non_finite) -> None:
+        if self.device.type == "cpu" and not bool(dones.any()):  # nothing ended (free to test on the CPU)
+            zero = self._log_zero
+            self._log.update({"Episode_Termination/fall": zero, "Episode_Termination/time_out": zero,
+                              "Episode_Termination/non_finite": zero})  # fmt: skip
+            self._log_contacts()
+            return
         ep_s = self.episode_length_buf.float() * self.dt
         count = dones.sum()
         per_s = self.episode_sums / ep_s.clamp(min=self.dt)[:, None]
@@ -248,6 +255,9 @@ class G1Env(VecEnv):
         self._log["Episode_Termination/time_out"] = time_out.sum().float() / n
         self._log["Episode_Termination/non_finite"] = non_finite.sum().float()
         self.non_finite_resets += non_finite.sum()
+        self._log_contacts()
+
+    def _log_contacts(self) -> None:
         first = self.first_contact > 0
         self._masked_mean_into("Metrics/landing_force", self.landing_force, first)
         self._masked_mean_into("Metrics/touchdown_speed", self._touchdown_speed, first)
@@ -324,6 +334,8 @@ class G1Env(VecEnv):
         c, n = self.cfg.commands, self.num_envs
         self._command_timer -= self.dt
         due = self._command_timer <= 0.0
+        if self.device.type == "cpu" and not bool(due.any()):
+            return  # none due (free to test on the CPU; on CUDA the masked update runs, no host sync)
         ranges = (c.fixed, c.lin_vel_x, c.lin_vel_y, c.ang_vel_z)
         if getattr(self, "_command_ranges_key", None) != ranges:  # host->device only when the ranges change
             self._command_ranges_key = ranges
