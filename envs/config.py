@@ -38,7 +38,7 @@ class RewardConfig:
     weights: dict[str, float] = field(
         default_factory=lambda: {
             "track_lin_vel_xy": 2.0,
-            "track_ang_vel_z": 1.0,
+            "track_ang_vel_z": 2.0,  # mjlab G1: 2.0 (1.0 in the first D1 pieces: it did not learn to turn)
             "upright": 1.0,
             "lin_vel_z": -2.0,
             "ang_vel_xy": -0.05,
@@ -49,6 +49,7 @@ class RewardConfig:
             "joint_limits": -5.0,
             "feet_air_time": 1.0,
             "foot_slip": -0.1,
+            "foot_clearance": -2.0,  # mjlab G1 (0.1 m); added after the first D1 pieces shuffled (~9 steps/s/foot)
             "feet_orientation": -1.0,
             "alive": 2.0,
             "termination": -100.0,
@@ -58,6 +59,7 @@ class RewardConfig:
     tracking_sigma: float = 0.5  # [m/s] and [rad/s]: std of the exp tracking kernels
     upright_sigma: float = 0.3  # projected-gravity xy norm scale
     air_time_target: float = 0.4  # [s] swing time the air-time term rewards beyond
+    foot_clearance_target: float = 0.1  # [m] swing sole height the foot_clearance term asks for
     impact_alpha: float = 0.0  # [1/N^2 per s]
     soft_joint_limit: float = 0.9  # fraction of the joint range outside which joint_limits penalises
 
@@ -168,7 +170,7 @@ class G1EnvConfig:
         for k, v in r.weights.items():
             if not math.isfinite(v):
                 raise ValueError(f"rewards.weights[{k!r}]: must be finite, got {v}")
-        for name in ("tracking_sigma", "upright_sigma", "air_time_target"):
+        for name in ("tracking_sigma", "upright_sigma", "air_time_target", "foot_clearance_target"):
             _positive_float(getattr(r, name), f"rewards.{name}")
         if r.impact_alpha < 0 or not math.isfinite(r.impact_alpha):
             raise ValueError(f"rewards.impact_alpha: must be finite and >= 0, got {r.impact_alpha}")

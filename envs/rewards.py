@@ -81,6 +81,14 @@ def foot_slip(env: G1Env) -> torch.Tensor:
     return torch.sum(v2 * env.contact, dim=1)
 
 
+def foot_clearance(env: G1Env) -> torch.Tensor:
+    """Swing feet off the target clearance: sum over feet not in contact of (sole height - target)^2 weighted by
+    tanh(2 |v_xy|) (a foot moving forward should be lifted) [m^2] (mjlab's G1 velocity term; against shuffling)."""
+    speed = torch.linalg.norm(env.sole_vel[:, :, :2], dim=2)
+    err = torch.square(env.sole_pos[:, :, 2] - env.cfg.rewards.foot_clearance_target) * torch.tanh(2.0 * speed)
+    return torch.sum(err * (~env.contact), dim=1)
+
+
 def feet_orientation(env: G1Env) -> torch.Tensor:
     """Sole tilt: |g_xy|^2 of gravity seen in each foot frame, summed over feet."""
     return torch.sum(torch.square(env.foot_gravity[:, :, :2]), dim=(1, 2))
@@ -106,6 +114,7 @@ REWARD_TERMS: dict[str, Callable] = {
     f.__name__: f
     for f in (
         track_lin_vel_xy, track_ang_vel_z, upright, lin_vel_z, ang_vel_xy, joint_deviation, energy, action_rate,
-        joint_acc, joint_limits, feet_air_time, foot_slip, feet_orientation, alive, termination, impact,
+        joint_acc, joint_limits, feet_air_time, foot_slip, foot_clearance, feet_orientation, alive, termination,
+        impact,
     )
 }  # fmt: skip

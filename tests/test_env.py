@@ -191,3 +191,18 @@ def test_impact_reward_per_world_alpha_ground_truth_and_provider(stand_env):
     finally:
         env.grf_provider = None
         env.impact_alpha.zero_()
+
+
+def test_foot_clearance_term():
+    """Only swing feet count; a moving foot at the target height costs nothing; low, fast swing feet cost most."""
+    from types import SimpleNamespace
+
+    from quietwalk_warp.envs.config import RewardConfig
+    from quietwalk_warp.envs.rewards import foot_clearance
+
+    env = SimpleNamespace(cfg=SimpleNamespace(rewards=RewardConfig()))
+    env.sole_pos = torch.tensor([[[0.0, 0.0, 0.1], [0.0, 0.0, 0.0]], [[0.0, 0.0, 0.02], [0.0, 0.0, 0.02]]])
+    env.sole_vel = torch.tensor([[[1.0, 0.0, 0.0], [1.0, 0.0, 0.0]], [[1.0, 0.0, 0.0], [0.0, 0.0, 0.0]]])
+    env.contact = torch.tensor([[False, True], [False, False]])
+    value = foot_clearance(env)
+    torch.testing.assert_close(value, torch.tensor([0.0, 0.08**2 * math.tanh(2.0)]))
