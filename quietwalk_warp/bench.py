@@ -128,10 +128,30 @@ def bench_env(device: str, num_envs: int, seconds: float = 3.0, env_overrides: d
     }
 
 
+def bench_predictor(device: str, num_envs: int, seconds: float = 3.0, model_path=None) -> dict:
+    """The frozen GRF predictor (shipped C1 unless ``model_path``) on a (num_envs, 6, 93) history: ms per call
+    (CUDA graph on GPUs, eager on the CPU), as the env's impact reward calls it once per policy step."""
+    import importlib.resources
+
+    import torch
+
+    from .grf.predictor import GRFPredictor
+
+    path = model_path or importlib.resources.files("quietwalk_warp.models") / "grf_pinn_c1.pt"
+    predictor = GRFPredictor.from_checkpoint(path, device)
+    gen = torch.Generator().manual_seed(0)
+    history = (0.3 * torch.randn(num_envs, 6, 93, generator=gen)).to(device)
+    predictor(history)  # fixes the shapes (and captures the graph on CUDA)
+    t = _time_interleaved({"predict": lambda: predictor(history)}, device, seconds, block=1 if device == "cpu" else 10)
+    return {"num_envs": num_envs, "model": str(getattr(path, "name", path)), "predict_ms": round(t["predict"] * 1e3, 3),
+            "cuda_graph": predictor.use_cuda_graph}  # fmt: skip
+
+
 def run_bench(device: str, num_envs: list[int], seconds: float = 3.0, what: str = "env",
               env_overrides: dict | None = None) -> dict:
-    """Env (raw Newton vs env step) and/or kernel timings; ``env_overrides`` are G1EnvConfig fields (e.g. solver
-    iterations) applied to both the raw and the env stepping."""
+    """Env (raw Newton vs env step), kernel and/or GRF-predictor timings (``what``: env, kernels, grf, all; with
+    ``all`` the kernels and the predictor also get their share of one env step); ``env_overrides`` are G1EnvConfig
+    fields (e.g. solver iterations) applied to both the raw and the env stepping."""
     from .devices import resolve_device
 
     device = resolve_device(device)
@@ -149,6 +169,14 @@ def run_bench(device: str, num_envs: list[int], seconds: float = 3.0, what: str 
         for row in out["kernels"].get("results", []):
             if row["batch"] in steps:  # the kernel's share of one env step at the same world count
                 row["share_of_env_step"] = round(row["warp_us"] / 1e3 / steps[row["batch"]], 4)
+    if what in ("grf", "all"):
+        steps = {r["num_envs"]: r["env_step_ms"] for r in out["results"]}
+        out["grf_predictor"] = []
+        for n in num_envs:
+            row = bench_predictor(device, n, seconds)
+            if n in steps:  # the predictor's cost relative to one env step at the same world count
+                row["share_of_env_step"] = round(row["predict_ms"] / steps[n], 4)
+            out["grf_predictor"].append(row)
     return out
 
 

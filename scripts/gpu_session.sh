@@ -3,7 +3,7 @@
 # Stage the bundle with the extras training needs (rsl-rl's logger imports GitPython; datasets need h5py):
 #   EXTRA="GitPython==3.2.1 gitdb==4.0.12 smmap==5.0.3 h5py==3.16.0" bash ../shared/gpu/prepare.sh
 # The staged Warp has no CPU kernel compiler: run CPU-side steps (export, CPU tests) on the developer machine.
-#   bash scripts/gpu_session.sh bench            # device info, raw Newton vs env, kernels -> $OUT/bench.json
+#   bash scripts/gpu_session.sh bench            # device info, raw Newton vs env, kernels, GRF predictor -> $OUT/bench.json
 #   bash scripts/gpu_session.sh check            # versions + the CUDA tests (those that need no CPU Warp kernels)
 #   bash scripts/gpu_session.sh train SECONDS    # one resumable D1 training piece -> $OUT (light checkpoint, export)
 #   bash scripts/gpu_session.sh finish           # play metrics + walking GRF datasets (<16 MiB each) -> $OUT

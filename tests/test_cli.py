@@ -80,3 +80,10 @@ def test_clear_errors(capsys):
     assert main(["play", "/nonexistent/policy.pt"]) == 2
     with pytest.raises(SystemExit):
         main(["bench", "--num-envs", "0"])
+
+
+def test_bench_grf_predictor_cpu(tmp_path):
+    path = tmp_path / "grf.json"
+    assert main(["bench", "grf", "--device", "cpu", "--num-envs", "2", "--seconds", "0.2", "--json", str(path)]) == 0
+    row = json.loads(path.read_text())["grf_predictor"][0]
+    assert row["num_envs"] == 2 and row["predict_ms"] > 0 and row["cuda_graph"] is False
