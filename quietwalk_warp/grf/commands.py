@@ -74,14 +74,12 @@ def _mass_check(path, dataset, args, poses: int = 256) -> dict:
     """The learned M(q)'s error at ``poses`` joint configurations drawn (seeded) from the evaluated split."""
     import numpy as np
 
-    from .data import split_sessions
+    from .evaluate import checkpoint_split_sessions
     from .mass_check import mass_matrix_error
     from .train import load_checkpoint
 
     model, ckpt = load_checkpoint(path, args.device)
-    cfg = ckpt["config"]
-    sessions = split_sessions(dataset, val_fraction=cfg.get("val_fraction", 0.2), seed=cfg.get("split_seed", 0))
-    q = np.concatenate([s.arrays["q"] for s in sessions[args.split]])
+    q = np.concatenate([s.arrays["q"] for s in checkpoint_split_sessions(ckpt, dataset, args.split)])
     q = q[np.random.default_rng(0).permutation(len(q))[:poses]]
     return mass_matrix_error(model, q)
 

@@ -67,6 +67,23 @@ def predict_windows(model, windows: WindowSet, batch_size: int = 1024) -> np.nda
     return torch.cat(preds).numpy() if preds else np.zeros((0, 2))
 
 
+def checkpoint_split_sessions(ckpt: dict, dataset: GRFDataset, split: str) -> list:
+    """The sessions of ``split``: "test" = those marked held out; "train"/"val" = the ids the checkpoint's training
+    run assigned (stored in the checkpoint).
+
+    Raises:
+        ValueError: the dataset has no such session.
+    """
+    if split == "test":
+        sessions = [s for s in dataset.sessions if s.meta.get("split") == "test"]
+    else:
+        ids = set(ckpt["dataset"].get(f"{split}_sessions", []))
+        sessions = [s for s in dataset.sessions if s.id in ids]
+    if not sessions:
+        raise ValueError(f"evaluate: no {split!r} sessions in the dataset (mark held-out sessions split='test')")
+    return sessions
+
+
 def evaluate_checkpoint(
     checkpoint: str | Path,
     data: str | Path | GRFDataset,
@@ -84,13 +101,7 @@ def evaluate_checkpoint(
     model, ckpt = load_checkpoint(checkpoint, device)
     dataset = data if isinstance(data, GRFDataset) else load_dataset(data, expected_rate_hz=RATE_HZ)
     target = target or ckpt["config"]["label"]
-    if split == "test":
-        sessions = [s for s in dataset.sessions if s.meta.get("split") == "test"]
-    else:
-        ids = set(ckpt["dataset"].get(f"{split}_sessions", []))
-        sessions = [s for s in dataset.sessions if s.id in ids]
-    if not sessions:
-        raise ValueError(f"evaluate: no {split!r} sessions in the dataset (mark held-out sessions split='test')")
+    sessions = checkpoint_split_sessions(ckpt, dataset, split)
     windows = WindowSet(sessions, history=model.config.history, label=target, motion_modes=dataset.motion_modes,
                         device=next(model.parameters()).device)  # fmt: skip
     pred = predict_windows(model, windows, batch_size)
