@@ -159,8 +159,7 @@ class G1Env(VecEnv):
         plugged in, the Warp impact kernel runs on its forces."""
         if self.grf_provider is None:
             return self._impact_reward_gt
-        f = self.grf_provider(self)
-        return impact_reward(f.to(torch.float32).contiguous(), self.impact_alpha)
+        return impact_reward(self.impact_forces().to(torch.float32).contiguous(), self.impact_alpha)
 
     # ------------------------------------------------------------------------------------------------ VecEnv
     def get_observations(self) -> TensorDict:

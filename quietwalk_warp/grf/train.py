@@ -198,7 +198,7 @@ def _mass_prior(train_set: WindowSet, config: GRFTrainConfig, device, log) -> tu
     rows = train_set.features.shape[0]
     pick = torch.randperm(rows, generator=torch.Generator().manual_seed(config.seed + 7))[: config.loss.mass_prior_poses]
     q = train_set.features[pick.to(train_set.features.device)][:, FEATURE_SLICES["q"]].detach().float().cpu()
-    m_sim = simulator_mass_matrices(q.numpy(), device=str(device) if device.type == "cpu" else f"cuda:{device.index or 0}")
+    m_sim = simulator_mass_matrices(q.numpy(), device=str(device))  # "cpu" or "cuda:N" (from resolve_device)
     log(f"mass prior: simulator M(q) at {len(q)} training poses ({time.perf_counter() - t0:.1f} s)")
     return q.to(device), torch.as_tensor(m_sim, dtype=torch.float32, device=device)
 
