@@ -14,6 +14,19 @@ G = 9.81
 FLOORS = ("flat", "concrete", "wood", "yoga_mat", "carpet")
 
 
+def _standing_grf_sums(env, steps: int = 60, settle: int = 40) -> torch.Tensor:
+    """Zero action for ``steps`` control steps (none may end an episode); Σ per-foot mean GRF [N] of each step after
+    the first ``settle``, (steps - settle, N)."""
+    zeros = torch.zeros(env.num_envs, 29)
+    sums = []
+    for i in range(steps):
+        _, _, dones, _ = env.step(zeros)
+        assert not dones.any()
+        if i >= settle:
+            sums.append(env.grf_mean.sum(1))
+    return torch.stack(sums)
+
+
 @pytest.fixture(scope="module")
 def floor_env():
     return G1Env(g1_stand(num_envs=len(FLOORS), surface=FLOORS, foot_collision="spheres"))
@@ -51,13 +64,7 @@ def test_stiffer_floors_stand_and_give_higher_impact_peaks(floor_env):
     mg = torch.as_tensor(env.sim.world_mass) * G
     zeros = torch.zeros(n, 29)
     env.reset()
-    sums = []
-    for i in range(60):
-        _, _, dones, _ = env.step(zeros)
-        assert not dones.any()
-        if i >= 40:
-            sums.append(env.grf_mean.sum(1))
-    grf = torch.stack(sums)
+    grf = _standing_grf_sums(env)
     assert torch.all((grf.mean(0) / mg - 1).abs() < 0.03)
     assert torch.all(grf.std(0) / mg < 0.01), "no contact chatter while standing"
     # drop from 2 cm above the standing height: the impact peak follows the presets' stiffness order
@@ -115,14 +122,7 @@ def test_terrain_heights(name):
 def test_robot_stands_on_each_terrain(name):
     env = G1Env(g1_stand(num_envs=2, terrain=name, terrain_size=3.0, footwear=("barefoot", "sneaker")))
     assert env.surface == [surfaces.TERRAINS[name].surface] * 2
-    zeros = torch.zeros(2, 29)
-    sums = []
-    for i in range(60):
-        _, _, dones, _ = env.step(zeros)
-        assert not dones.any()
-        if i >= 40:
-            sums.append(env.grf_mean.sum(1))
-    ratio = torch.stack(sums).mean(0) / (torch.as_tensor(env.sim.world_mass) * G)
+    ratio = _standing_grf_sums(env).mean(0) / (torch.as_tensor(env.sim.world_mass) * G)
     assert torch.all((ratio - 1).abs() < 0.03), ratio
 
 
