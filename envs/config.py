@@ -108,6 +108,7 @@ class G1EnvConfig:
     use_graph: bool = True  # capture the physics substeps in a graph (CUDA graph, or Warp's CPU graph)
     solver_iterations: int = 10
     solver_ls_iterations: int = 20
+    solver_tolerance: float | None = None  # Newton-solver early-exit tolerance; None: MuJoCo's default (1e-8)
     njmax: int | None = None  # constraint rows per world; None: sized for the foot spheres (80 for the menagerie's)
     nconmax: int | None = None  # contacts per world; None: sized for the foot spheres (24 for the menagerie's)
     commands: CommandConfig = field(default_factory=CommandConfig)
@@ -131,6 +132,10 @@ class G1EnvConfig:
         _positive_int(self.history_length, "history_length")
         _positive_int(self.solver_iterations, "solver_iterations")
         _positive_int(self.solver_ls_iterations, "solver_ls_iterations")
+        if self.solver_tolerance is not None and not (
+            isinstance(self.solver_tolerance, (int, float)) and 0 < self.solver_tolerance < 1
+        ):
+            raise ValueError(f"solver_tolerance: expected a number in (0, 1) or None, got {self.solver_tolerance!r}")
         for name in ("njmax", "nconmax"):
             if getattr(self, name) is not None:
                 _positive_int(getattr(self, name), name)

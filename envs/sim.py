@@ -231,6 +231,7 @@ class G1Sim:
                 cone="pyramidal",
                 iterations=cfg.solver_iterations,
                 ls_iterations=cfg.solver_ls_iterations,
+                tolerance=cfg.solver_tolerance,
                 njmax=self.njmax,
                 nconmax=self.nconmax,
             )

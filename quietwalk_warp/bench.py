@@ -128,7 +128,7 @@ def bench_env(device: str, num_envs: int, seconds: float = 3.0, env_overrides: d
     }
 
 
-def bench_predictor(device: str, num_envs: int, seconds: float = 3.0, model_path=None) -> dict:
+def bench_predictor(device: str, num_envs: int, seconds: float = 3.0, model_path=None, compile: bool = False) -> dict:
     """The frozen GRF predictor (shipped C1 unless ``model_path``) on a (num_envs, 6, 93) history: ms per call
     (CUDA graph on GPUs, eager on the CPU), as the env's impact reward calls it once per policy step."""
     import importlib.resources
@@ -138,17 +138,19 @@ def bench_predictor(device: str, num_envs: int, seconds: float = 3.0, model_path
     from .grf.predictor import GRFPredictor
 
     path = model_path or importlib.resources.files("quietwalk_warp.models") / "grf_pinn_c1.pt"
-    predictor = GRFPredictor.from_checkpoint(path, device)
+    predictor = GRFPredictor.from_checkpoint(path, device, compile=compile)
     gen = torch.Generator().manual_seed(0)
     history = (0.3 * torch.randn(num_envs, 6, 93, generator=gen)).to(device)
-    predictor(history)  # fixes the shapes (and captures the graph on CUDA)
+    t0 = time.perf_counter()
+    predictor(history)  # fixes the shapes (and captures the graph on CUDA; compiles first with compile=True)
+    first_s = time.perf_counter() - t0
     t = _time_interleaved({"predict": lambda: predictor(history)}, device, seconds, block=1 if device == "cpu" else 10)
     return {"num_envs": num_envs, "model": str(getattr(path, "name", path)), "predict_ms": round(t["predict"] * 1e3, 3),
-            "cuda_graph": predictor.use_cuda_graph}  # fmt: skip
+            "cuda_graph": predictor.use_cuda_graph, "compiled": predictor.compile, "first_call_s": round(first_s, 2)}
 
 
 def run_bench(device: str, num_envs: list[int], seconds: float = 3.0, what: str = "env",
-              env_overrides: dict | None = None) -> dict:
+              env_overrides: dict | None = None, grf_compile: bool = False) -> dict:
     """Env (raw Newton vs env step), kernel and/or GRF-predictor timings (``what``: env, kernels, grf, all; with
     ``all`` the kernels and the predictor also get their share of one env step); ``env_overrides`` are G1EnvConfig
     fields (e.g. solver iterations) applied to both the raw and the env stepping."""
@@ -173,10 +175,33 @@ def run_bench(device: str, num_envs: list[int], seconds: float = 3.0, what: str 
         steps = {r["num_envs"]: r["env_step_ms"] for r in out["results"]}
         out["grf_predictor"] = []
         for n in num_envs:
-            row = bench_predictor(device, n, seconds)
+            row = bench_predictor(device, n, seconds, compile=grf_compile)
             if n in steps:  # the predictor's cost relative to one env step at the same world count
                 row["share_of_env_step"] = round(row["predict_ms"] / steps[n], 4)
             out["grf_predictor"].append(row)
+    return out
+
+
+def parse_env_set(items: list[str]) -> dict:
+    """``["solver_tolerance=1e-6", "grf_every_substep=false"]`` -> G1EnvConfig overrides (JSON values, else strings);
+    unknown fields raise a SystemExit naming them."""
+    import dataclasses
+
+    from .envs.config import G1EnvConfig
+
+    fields = {f.name for f in dataclasses.fields(G1EnvConfig)}
+    out = {}
+    for item in items:
+        key, sep, text = item.partition("=")
+        key = key.strip()
+        if not sep or not key:
+            raise SystemExit(f"--env-set: expected FIELD=VALUE, got {item!r}")
+        if key not in fields:
+            raise SystemExit(f"--env-set: {key!r} is not a G1EnvConfig field")
+        try:
+            out[key] = json.loads(text)
+        except json.JSONDecodeError:
+            out[key] = text
     return out
 
 
@@ -186,7 +211,9 @@ def main(args) -> int:
         raise SystemExit(f"--num-envs: expected positive integers, got {args.num_envs!r}")
     overrides = {k: v for k, v in {"solver_iterations": getattr(args, "solver_iterations", None),
                                    "solver_ls_iterations": getattr(args, "ls_iterations", None)}.items() if v is not None}
-    result = run_bench(args.device, counts, args.seconds, args.what, overrides)
+    overrides.update(parse_env_set(getattr(args, "env_set", None) or []))
+    result = run_bench(args.device, counts, args.seconds, args.what, overrides,
+                       grf_compile=bool(getattr(args, "grf_compile", False)))
     text = json.dumps(result, indent=2, default=lambda o: float(o) if isinstance(o, np.floating) else str(o))
     print(text)
     if args.json:

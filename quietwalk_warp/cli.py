@@ -40,6 +40,11 @@ def _add_bench(sub) -> None:
     p.add_argument("--json", default=None, help="also write the JSON here")
     p.add_argument("--solver-iterations", type=int, default=None, help="env config override (default 10)")
     p.add_argument("--ls-iterations", type=int, default=None, help="env config override (default 20)")
+    p.add_argument("--env-set", action="append", default=[], metavar="FIELD=VALUE",
+                   help="any G1EnvConfig field for the env and raw stepping, e.g. solver_tolerance=1e-6 or "
+                   "grf_every_substep=false (repeatable; VALUE is read as JSON, else as a string)")
+    p.add_argument("--grf-compile", action="store_true",
+                   help="bench grf: torch.compile the predictor's forward before the CUDA-graph capture")
 
     def run(args):
         from . import bench

@@ -6,6 +6,8 @@
 #   bash scripts/gpu_session.sh bench            # device info, raw Newton vs env, kernels, GRF predictor -> $OUT/bench.json
 #   bash scripts/gpu_session.sh check            # versions + the CUDA tests (those that need no CPU Warp kernels)
 #   bash scripts/gpu_session.sh train SECONDS    # one resumable D1 training piece -> $OUT (light checkpoint, export)
+#   bash scripts/gpu_session.sh sweep            # raw vs env at 4,096 worlds under several solver settings
+#   bash scripts/gpu_session.sh grfc             # the GRF predictor with torch.compile + CUDA graph
 #   bash scripts/gpu_session.sh finish           # play metrics + walking GRF datasets (<16 MiB each) -> $OUT
 set -uo pipefail
 mode=${1:-bench}
@@ -36,6 +38,23 @@ case "$mode" in
   bench)
     python -m quietwalk_warp.cli bench all --device cuda:0 --num-envs "${COUNTS:-1024,4096,8192}" --seconds 3 \
       --json "$OUT/bench.json" ${BENCH_ARGS:-} 2>&1 | tail -80
+    ;;
+  sweep)
+    # solver settings at 4,096 worlds: raw Newton and the env under each (one JSON per setting, a line each)
+    settings=("--solver-iterations=10 --ls-iterations=20" "--solver-iterations=5 --ls-iterations=10"
+              "--solver-iterations=3 --ls-iterations=6" "--env-set=solver_tolerance=1e-6"
+              "--env-set=grf_every_substep=false")
+    i=0
+    for setting in "${settings[@]}"; do
+      i=$((i + 1))
+      timeout 90 python -m quietwalk_warp.cli bench env --device cuda:0 --num-envs "${COUNTS:-4096}" --seconds 2 \
+        --json "$OUT/sweep_$i.json" $setting > /dev/null 2>&1
+      python -c "import json,sys; d=json.load(open('$OUT/sweep_$i.json')); r=d['results'][0]; print(sys.argv[1], d['env_overrides'], 'raw', r['raw_newton_steps_per_s'], 'env', r['env_steps_per_s'], 'ratio', r['env_over_raw'], 'hold', r['env_holding_over_raw'])" "$setting" || echo "$setting failed"
+    done
+    ;;
+  grfc)
+    timeout "${GRFC_TIMEOUT:-180}" python -m quietwalk_warp.cli bench grf --device cuda:0 --num-envs 4096 --seconds 2 \
+      --grf-compile --json "$OUT/bench_grf_compiled.json" 2>&1 | tail -30
     ;;
   train)
     secs=${2:-480}

@@ -37,9 +37,12 @@ class GRFPredictor:
         zero_copy: let the graph read the first call's history buffer itself (if contiguous float32); later calls
             must then pass that same buffer. False: the graph owns a private input buffer and every call copies.
         warmup: eager iterations before capture (cuBLAS/allocator warm-up on a side stream).
+        compile: ``torch.compile`` the forward (fixed shapes; fuses the KAN's small elementwise ops) before the warm-up
+            and the CUDA-graph capture; the first call then takes as long as compiling does.
     """
 
-    def __init__(self, model: GRFPINN, *, use_cuda_graph: bool = True, zero_copy: bool = True, warmup: int = 3):
+    def __init__(self, model: GRFPINN, *, use_cuda_graph: bool = True, zero_copy: bool = True, warmup: int = 3,
+                 compile: bool = False):
         self.model = model.eval()
         for p in self.model.parameters():
             p.requires_grad_(False)
@@ -53,6 +56,8 @@ class GRFPredictor:
         self._static_in: torch.Tensor | None = None
         self._static_out: torch.Tensor | None = None
         self._graph = None
+        self.compile = bool(compile)
+        self._forward_fn = torch.compile(self._forward, dynamic=False) if self.compile else self._forward
 
     @classmethod
     def from_checkpoint(cls, path: str | Path, device: str = "cpu", **kwargs) -> GRFPredictor:
@@ -89,11 +94,11 @@ class GRFPredictor:
         stream.wait_stream(torch.cuda.current_stream(self.device))
         with torch.cuda.stream(stream):
             for _ in range(self.warmup):
-                self._forward(self._static_in)
+                self._forward_fn(self._static_in)
         torch.cuda.current_stream(self.device).wait_stream(stream)
         self._graph = torch.cuda.CUDAGraph()
         with torch.cuda.graph(self._graph):
-            self._static_out = self._forward(self._static_in)
+            self._static_out = self._forward_fn(self._static_in)
 
     def predict(self, history: torch.Tensor) -> torch.Tensor:
         """Per-foot vertical GRF (N, 2) [N] of the last frame of each history window (N, H, 93).
@@ -116,7 +121,7 @@ class GRFPredictor:
                 self._capture(history)
         if self._graph is None:
             features = history.to(torch.float32)
-            return self._forward(features.clone() if features.is_inference() else features)
+            return self._forward_fn(features.clone() if features.is_inference() else features)
         if history.data_ptr() != self._static_in.data_ptr():
             if self._aliased:
                 raise ValueError(
