@@ -247,3 +247,27 @@ def test_predictor_cuda_graph_matches_eager(trained):
     with torch.inference_mode():
         frozen2 = buffer.clone() + 0.01
     torch.testing.assert_close(copying.predict(frozen2), eager.predict(buffer + 0.01), rtol=1e-4, atol=1e-3)
+
+
+def test_compiled_predictor_matches_eager(trained):
+    """torch.compile of the predictor's forward (graph breaks around the Warp kernels) gives the eager forces."""
+    out, _ = trained
+    eager = GRFPredictor.from_checkpoint(out, "cpu")
+    compiled = GRFPredictor.from_checkpoint(out, "cpu", compile=True)
+    history = torch.randn(8, 6, 93, generator=torch.Generator().manual_seed(3)) * 0.1
+    history[..., 90:93] = torch.tensor([0.0, 0.0, -1.0])
+    torch.testing.assert_close(compiled.predict(history), eager.predict(history), rtol=1e-4, atol=1e-3)
+    assert compiled.compile and not eager.compile
+
+
+@CUDA
+@pytest.mark.gpu
+def test_compiled_predictor_cuda_graph_matches_eager(trained):
+    out, _ = trained
+    eager = GRFPredictor.from_checkpoint(out, "cuda:0", use_cuda_graph=False)
+    compiled = GRFPredictor.from_checkpoint(out, "cuda:0", compile=True)
+    buffer = torch.randn(64, 6, 93, device="cuda:0") * 0.1
+    buffer[..., 90:93] = torch.tensor([0.0, 0.0, -1.0], device="cuda:0")
+    torch.testing.assert_close(compiled.predict(buffer), eager.predict(buffer), rtol=1e-4, atol=1e-3)
+    buffer[..., :29] += 0.05
+    torch.testing.assert_close(compiled.predict(buffer), eager.predict(buffer), rtol=1e-4, atol=1e-3)

@@ -57,7 +57,8 @@ def _train(args) -> int:
     if args.grf_predictor:
         from ..grf.predictor import GRFPredictor
 
-        predictor = GRFPredictor.from_checkpoint(args.grf_predictor, cfg.env.device)
+        predictor = GRFPredictor.from_checkpoint(args.grf_predictor, cfg.env.device,
+                                                 compile=bool(getattr(args, "grf_compile", False)))
         grf_provider = lambda env: predictor.predict(env.proprio_history)  # noqa: E731
     if args.dry_run:
         from .distributed import rank_info
@@ -111,6 +112,8 @@ def register(sub) -> None:
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override a config field, e.g. --set env.rewards.impact_alpha=1e-5 --set ppo.learning_rate=5e-4")
     p.add_argument("--grf-predictor", default=None, help="frozen GRF PINN checkpoint feeding the impact reward")
+    p.add_argument("--grf-compile", action="store_true",
+                   help="torch.compile the GRF predictor (fewer, fused kernels; the first step compiles)")
     p.add_argument("--distributed", action="store_true", help="multi-GPU through torchrun (NCCL; gloo on cpu)")
     p.add_argument("--dry-run", action="store_true", help="print the resolved per-rank config and exit")
     p.set_defaults(func=_train)
