@@ -29,13 +29,6 @@ POSTURE_JOINTS = (1, 2, 7, 8, 12, 13, 14) + tuple(range(15, 29))
 """Joints the joint_deviation term keeps near the default pose: hip roll/yaw, waist, arms."""
 
 
-def quat_rotate_inverse(q_xyzw: torch.Tensor, v: torch.Tensor) -> torch.Tensor:
-    """Rotate world vectors ``v`` (..., 3) into the frame of unit quaternions ``q`` (..., 4) in (x, y, z, w) order."""
-    xyz, w = q_xyzw[..., :3], q_xyzw[..., 3:4]
-    t = 2.0 * torch.cross(xyz, v, dim=-1)
-    return v - w * t + torch.cross(xyz, t, dim=-1)
-
-
 class G1Env(VecEnv):
     """N G1 worlds tracking velocity commands. See ``G1EnvConfig`` for every knob.
 
@@ -89,11 +82,16 @@ class G1Env(VecEnv):
         self.sole_pos = wp.to_torch(s.sole_pos)
         self.sole_vel = wp.to_torch(s.sole_vel)
         self._world_mask = wp.to_torch(s.world_mask)
+        jq, jqd = self._joint_q, self._joint_qd
+        self.q, self.qd = jq[:, 7:], jqd[:, 6:]
+        self.base_pos, self.base_quat = jq[:, :3], jq[:, 3:7]
+        # pelvis-frame vectors and foot gravity: computed by a Warp kernel at the end of the captured step
+        self.base_lin_vel, self.base_ang_vel, self.projected_gravity = wp.to_torch(s.base_frame).unbind(1)
+        self.foot_gravity = wp.to_torch(s.foot_gravity)  # (N, 2, 3) unit gravity in each foot frame
 
     def _make_buffers(self) -> None:
         n, d, j, cfg = self.num_envs, self.device, g1_model.NUM_JOINTS, self.cfg
         z = lambda *shape, dtype=torch.float32: torch.zeros(*shape, dtype=dtype, device=d)  # noqa: E731
-        self._down = torch.tensor([0.0, 0.0, -1.0], device=d).expand(n, 3)
         self.generator = torch.Generator(device=d)
         self.generator.manual_seed(cfg.seed)
         self.default_q = torch.as_tensor(g1_model.DEFAULT_POSE, device=d)
@@ -136,18 +134,11 @@ class G1Env(VecEnv):
 
     # ------------------------------------------------------------------------------------------------ state
     def _read_state(self) -> None:
-        """Derived torch quantities from the Warp state (views; no copies of the physics state itself)."""
-        jq, jqd = self._joint_q, self._joint_qd
-        self.q = jq[:, 7:]
-        self.qd = jqd[:, 6:]
-        self.base_pos = jq[:, :3]
-        self.base_quat = jq[:, 3:7]
-        # one rotation for the three pelvis-frame vectors and one for both feet (fewer small torch ops per step)
-        world_vectors = torch.stack([jqd[:, :3], jqd[:, 3:6], self._down], dim=1)  # (N, 3, 3)
-        base = quat_rotate_inverse(self.base_quat[:, None, :], world_vectors)
-        self.base_lin_vel, self.base_ang_vel, self.projected_gravity = base.unbind(1)
-        foot_quat = self._body_q[:, self.sim.foot_body, 3:7]
-        self.foot_gravity = quat_rotate_inverse(foot_quat, self._down[:, None, :].expand(-1, 2, -1))
+        """Refresh the derived Warp buffers (sole states, foot gravity, pelvis-frame vectors) after the state was
+        written outside the captured step (init, snapshots); the step's graph and ``sim.reset_worlds`` do it
+        themselves. The torch views of them were made once (``_make_views``)."""
+        with self._warp_scope():
+            self.sim.update_frames()
 
     def impact_forces(self) -> torch.Tensor:
         """Per-foot vertical forces [N] (N, 2) the impact term penalises: the plugged-in GRF predictor's, else the
@@ -177,7 +168,6 @@ class G1Env(VecEnv):
         self.q_des.copy_(base + self.action_scale * a)
         with self._warp_scope():
             self.sim.step()
-        self._read_state()
         self.qdd.copy_((self.qd - self._qd_prev) / self.dt)
         self._qd_prev.copy_(self.qd)
         self.episode_length_buf += 1
@@ -278,8 +268,7 @@ class G1Env(VecEnv):
         self._joint_qd.copy_(torch.where(m, torch.zeros_like(self._joint_qd), torch.nan_to_num(self._joint_qd)))
         self._world_mask[:n].copy_(mask)
         with self._warp_scope():
-            self.sim.reset_worlds()
-        self._read_state()
+            self.sim.reset_worlds()  # also refreshes the sole states and pelvis-frame vectors of the reset worlds
         zero = lambda t: t.copy_(torch.where(m if t.dim() > 1 else mask, torch.zeros_like(t), t))  # noqa: E731
         for t in (self.actions, self.last_actions, self.qdd, self.feet_air_time, self.last_air_time):
             zero(t)

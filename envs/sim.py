@@ -30,7 +30,7 @@ import warp as wp
 
 import newton
 
-from ..kernels.observations import launch_grf_accumulate, launch_sole_state
+from ..kernels.observations import launch_base_frame, launch_grf_accumulate, launch_sole_state
 from ..kernels.impact import launch_impact_reward
 from ..kernels.pd import launch_pd
 from . import g1_model, surfaces
@@ -267,6 +267,8 @@ class G1Sim:
             self.sole_point = wp.array(np.tile(np.asarray(g1_model.SOLE_CENTER, np.float32), (n, 2, 1)), dtype=wp.vec3)
             self.sole_pos = wp.zeros((n, 2), dtype=wp.vec3)
             self.sole_vel = wp.zeros((n, 2), dtype=wp.vec3)
+            self.foot_gravity = wp.zeros((n, 2), dtype=wp.vec3)  # unit gravity in each foot link frame
+            self.base_frame = wp.zeros((n, 3, 3), dtype=float)  # pelvis frame: lin vel, ang vel, projected gravity
             self.foot_body_wp = wp.array(np.asarray(self.foot_body, np.int32), dtype=int)
             self.world_mask = wp.zeros(n + 1, dtype=bool)
         self.graph = None
@@ -412,11 +414,18 @@ class G1Sim:
                     self.sensor.total_force, 0 if not cfg.grf_every_substep else k,
                     cfg.decimation if cfg.grf_every_substep else 1, self.grf_last, self.grf_max, self.grf_mean,
                 )  # fmt: skip
-        launch_sole_state(
-            self.state_0.body_q, self.state_0.body_qd, self.model.body_com, self.foot_body_wp, self.bodies_per_world,
-            self.sole_point, self.sole_pos, self.sole_vel,
-        )  # fmt: skip
+        self.update_frames()
         launch_impact_reward(self.grf_max, self.impact_alpha, self.impact_reward_gt)
+
+    def update_frames(self) -> None:
+        """Sole states, foot gravity and the pelvis-frame base vectors from ``state_0`` (in the captured step; call it
+        after writing the state outside the step)."""
+        s = self.state_0
+        launch_sole_state(
+            s.body_q, s.body_qd, self.model.body_com, self.foot_body_wp, self.bodies_per_world,
+            self.sole_point, self.sole_pos, self.sole_vel, self.foot_gravity,
+        )  # fmt: skip
+        launch_base_frame(s.joint_q, s.joint_qd, g1_model.COORDS_PER_WORLD, g1_model.DOFS_PER_WORLD, self.base_frame)
 
     def capture(self, stream=None) -> None:
         """Run one control step eagerly (compiles kernels, warms buffers), then capture the next as a graph.
@@ -449,7 +458,4 @@ class G1Sim:
         with wp.ScopedDevice(self.device):
             self.solver.reset(self.state_0, self.world_mask, flags=0)
             newton.eval_fk(self.model, self.state_0.joint_q, self.state_0.joint_qd, self.state_0, mask=self.world_mask)
-            launch_sole_state(
-                self.state_0.body_q, self.state_0.body_qd, self.model.body_com, self.foot_body_wp,
-                self.bodies_per_world, self.sole_point, self.sole_pos, self.sole_vel,
-            )  # fmt: skip
+            self.update_frames()

@@ -1,4 +1,5 @@
-"""Per-substep ground-truth GRF accumulation and per-step foot (sole centre) kinematics."""
+"""Per-substep ground-truth GRF accumulation, per-step foot (sole centre) kinematics and the pelvis-frame base
+vectors (velocities, projected gravity) the observations and rewards read."""
 
 from __future__ import annotations
 
@@ -51,8 +52,10 @@ def sole_state_kernel(
     sole_point: wp.array2d[wp.vec3],
     sole_pos: wp.array2d[wp.vec3],
     sole_vel: wp.array2d[wp.vec3],
+    foot_gravity: wp.array2d[wp.vec3],
 ):
-    """One thread per (world, foot): sole-centre position [m] and velocity [m/s], world frame.
+    """One thread per (world, foot): sole-centre position [m] and velocity [m/s], world frame, and the unit gravity
+    direction in the foot link frame.
 
     ``sole_point[w, f]`` is the sole centre in the foot link frame (per world: footwear may differ);
     body_qd follows Newton's (v_com_world, omega_world) convention.
@@ -66,14 +69,51 @@ def sole_state_kernel(
     omega = wp.spatial_bottom(body_qd[b])
     sole_pos[w, f] = p
     sole_vel[w, f] = v + wp.cross(omega, p - com)
+    foot_gravity[w, f] = wp.quat_rotate_inv(wp.transform_get_rotation(X), wp.vec3(0.0, 0.0, -1.0))
 
 
-def launch_sole_state(body_q, body_qd, body_com, foot_body, bodies_per_world, sole_point, sole_pos, sole_vel) -> None:
+def launch_sole_state(body_q, body_qd, body_com, foot_body, bodies_per_world, sole_point, sole_pos, sole_vel,
+                      foot_gravity) -> None:
     worlds = sole_pos.shape[0]
     wp.launch(
         sole_state_kernel,
         dim=(worlds, 2),
         inputs=[body_q, body_qd, body_com, foot_body, bodies_per_world, sole_point],
-        outputs=[sole_pos, sole_vel],
+        outputs=[sole_pos, sole_vel, foot_gravity],
         device=sole_pos.device,
+    )
+
+
+@wp.kernel
+def base_frame_kernel(
+    joint_q: wp.array[float],
+    joint_qd: wp.array[float],
+    coords_per_world: int,
+    dofs_per_world: int,
+    base_frame: wp.array3d[float],
+):
+    """One thread per world: the free joint's linear and angular velocity (world frame, Newton's joint_qd layout) and
+    the unit gravity direction, rotated into the pelvis frame (quaternion x, y, z, w at joint_q[3:7]).
+    ``base_frame`` (worlds, 3, 3): rows lin vel [m/s], ang vel [rad/s], projected gravity [-]."""
+    w = wp.tid()
+    c = w * coords_per_world
+    d = w * dofs_per_world
+    rot = wp.quat(joint_q[c + 3], joint_q[c + 4], joint_q[c + 5], joint_q[c + 6])
+    lin = wp.quat_rotate_inv(rot, wp.vec3(joint_qd[d + 0], joint_qd[d + 1], joint_qd[d + 2]))
+    ang = wp.quat_rotate_inv(rot, wp.vec3(joint_qd[d + 3], joint_qd[d + 4], joint_qd[d + 5]))
+    grav = wp.quat_rotate_inv(rot, wp.vec3(0.0, 0.0, -1.0))
+    for k in range(3):
+        base_frame[w, 0, k] = lin[k]
+        base_frame[w, 1, k] = ang[k]
+        base_frame[w, 2, k] = grav[k]
+
+
+def launch_base_frame(joint_q, joint_qd, coords_per_world: int, dofs_per_world: int, base_frame) -> None:
+    """Fill ``base_frame`` (worlds, 3, 3) from the state's flat joint_q / joint_qd (see ``base_frame_kernel``)."""
+    wp.launch(
+        base_frame_kernel,
+        dim=base_frame.shape[0],
+        inputs=[joint_q, joint_qd, int(coords_per_world), int(dofs_per_world)],
+        outputs=[base_frame],
+        device=base_frame.device,
     )

@@ -206,3 +206,33 @@ def test_foot_clearance_term():
     env.contact = torch.tensor([[False, True], [False, False]])
     value = foot_clearance(env)
     torch.testing.assert_close(value, torch.tensor([0.0, 0.08**2 * math.tanh(2.0)]))
+
+
+def _rotate_into(q_xyzw: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Reference: world vectors v (..., 3) into the frames of the quaternions q (..., 4) (x, y, z, w)."""
+    from scipy.spatial.transform import Rotation
+
+    return Rotation.from_quat(q_xyzw.reshape(-1, 4)).inv().apply(v.reshape(-1, 3)).reshape(v.shape)
+
+
+@pytest.mark.parametrize("device", DEVICES)
+def test_pelvis_and_foot_frame_vectors_match_reference(device):
+    """The in-graph kernel's base_lin_vel / base_ang_vel / projected_gravity / foot_gravity equal the rotation of
+    the state's world vectors by the pelvis (foot) quaternions, after steps with random actions and after resets."""
+    env = G1Env(g1_flat(num_envs=3, device=device))
+    env.reset()
+    gen = torch.Generator().manual_seed(1)
+    for i in range(12):
+        env.step((torch.rand(3, 29, generator=gen) * 2 - 1).to(device))
+        if i == 6:
+            env.reset_worlds(torch.tensor([True, False, True], device=device))
+        jq, jqd = env._joint_q.cpu().numpy(), env._joint_qd.cpu().numpy()
+        quat = jq[:, 3:7]
+        np.testing.assert_allclose(env.base_lin_vel.cpu().numpy(), _rotate_into(quat, jqd[:, :3]), atol=1e-4)
+        np.testing.assert_allclose(env.base_ang_vel.cpu().numpy(), _rotate_into(quat, jqd[:, 3:6]), atol=1e-4)
+        down = np.tile([0.0, 0.0, -1.0], (3, 1))
+        np.testing.assert_allclose(env.projected_gravity.cpu().numpy(), _rotate_into(quat, down), atol=1e-5)
+        foot_q = env._body_q[:, env.sim.foot_body, 3:7].cpu().numpy()
+        np.testing.assert_allclose(
+            env.foot_gravity.cpu().numpy(), _rotate_into(foot_q, np.tile([0.0, 0.0, -1.0], (3, 2, 1))), atol=1e-5
+        )
