@@ -106,6 +106,7 @@ class G1EnvConfig:
     contact_threshold: float = 1.0  # [N] per-foot vertical force above which the foot counts as in contact
     grf_every_substep: bool = True  # read contact forces every substep (max/mean over substeps; brief contacts)
     use_graph: bool = True  # capture the physics substeps in a graph (CUDA graph, or Warp's CPU graph)
+    compile_rewards: bool = False  # torch.compile the reward terms (fused kernels; the first step compiles, ~10 s)
     solver_iterations: int = 10
     solver_ls_iterations: int = 20
     solver_tolerance: float | None = None  # Newton-solver early-exit tolerance; None: MuJoCo's default (1e-8)

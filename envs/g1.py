@@ -60,6 +60,9 @@ class G1Env(VecEnv):
             self.sim = G1Sim(cfg)
         self._make_views()
         self._make_buffers()
+        self._reward_values = (
+            torch.compile(self._weighted_terms, dynamic=False) if cfg.compile_rewards else self._weighted_terms
+        )
         self.reset()
         with self._warp_scope():
             self.sim.capture(self._stream)
@@ -179,7 +182,7 @@ class G1Env(VecEnv):
         fell = (self.base_pos[:, 2] < cfg.termination_height) | (tilt > cfg.termination_tilt)
         self.terminated = fell | ~finite
         time_out = self.episode_length_buf >= self.max_episode_length
-        values = torch.stack([term(self) for term, _ in self._reward_terms.values()], dim=1) * self._reward_scale
+        values = self._reward_values()
         values = torch.where(finite[:, None], values, torch.zeros_like(values))  # non-finite worlds score 0
         self.episode_sums += values
         reward = values.sum(dim=1)
@@ -189,6 +192,10 @@ class G1Env(VecEnv):
         self._resample_commands()
         extras = {"time_outs": (time_out & ~self.terminated).float(), "log": dict(self._log)}
         return self._observations(), reward, dones.long(), extras
+
+    def _weighted_terms(self) -> torch.Tensor:
+        """(N, terms) every reward term times weight * dt (one tensor; ``cfg.compile_rewards`` compiles this)."""
+        return torch.stack([term(self) for term, _ in self._reward_terms.values()], dim=1) * self._reward_scale
 
     def reset(self) -> tuple[TensorDict, dict]:
         """Reset every world (randomised pose and command under the seed)."""

@@ -236,3 +236,16 @@ def test_pelvis_and_foot_frame_vectors_match_reference(device):
         np.testing.assert_allclose(
             env.foot_gravity.cpu().numpy(), _rotate_into(foot_q, np.tile([0.0, 0.0, -1.0], (3, 2, 1))), atol=1e-5
         )
+
+
+def test_compiled_rewards_equal_eager():
+    """cfg.compile_rewards: the same rewards and per-term sums as the eager terms, step by step."""
+    envs = [G1Env(g1_flat(num_envs=2, device="cpu", compile_rewards=c)) for c in (False, True)]
+    for env in envs:
+        env.reset()
+    gen = torch.Generator().manual_seed(2)
+    for _ in range(5):
+        a = torch.rand(2, 29, generator=gen) * 2 - 1
+        (_, r0, _, _), (_, r1, _, _) = (env.step(a) for env in envs)
+        torch.testing.assert_close(r1, r0, rtol=1e-5, atol=1e-6)
+    torch.testing.assert_close(envs[1].episode_sums, envs[0].episode_sums, rtol=1e-5, atol=1e-6)
