@@ -7,6 +7,7 @@
 #   bash scripts/gpu_session.sh check            # versions + the CUDA tests (those that need no CPU Warp kernels)
 #   bash scripts/gpu_session.sh train SECONDS    # one resumable D1 training piece -> $OUT (light checkpoint, export)
 #   bash scripts/gpu_session.sh sweep            # raw vs env at 4,096 worlds under several solver settings
+#   bash scripts/gpu_session.sh cache            # the Warp kernel cache (ours included) -> $OUT, for the next prepare.sh
 #   bash scripts/gpu_session.sh grfc             # the GRF predictor with torch.compile + CUDA graph
 #   bash scripts/gpu_session.sh finish           # play metrics + walking GRF datasets (<16 MiB each) -> $OUT
 set -uo pipefail
@@ -50,6 +51,11 @@ case "$mode" in
         --json "$OUT/sweep_$i.json" $setting > /dev/null 2>&1
       python -c "import json,sys; d=json.load(open('$OUT/sweep_$i.json')); r=d['results'][0]; print(sys.argv[1], d['env_overrides'], 'raw', r['raw_newton_steps_per_s'], 'env', r['env_steps_per_s'], 'ratio', r['env_over_raw'], 'hold', r['env_holding_over_raw'])" "$setting" || echo "$setting failed"
     done
+    ;;
+  cache)
+    # the Warp kernel cache with our kernels compiled for this GPU: put it at ~/.cache/quietwalk-gpu/
+    # warp-kernel-cache.tar.xz on the developer machine, and the next prepare.sh ships it (no compiling next time)
+    tar cf - -C /root/.cache/warp . | xz -3 -T0 > "$OUT/warp-kernel-cache.tar.xz"; ls -la "$OUT/warp-kernel-cache.tar.xz"
     ;;
   grfc)
     timeout "${GRFC_TIMEOUT:-180}" python -m quietwalk_warp.cli bench grf --device cuda:0 --num-envs 4096 --seconds 2 \
