@@ -38,6 +38,7 @@ class G1Env(VecEnv):
         projected_gravity (N, 3) unit gravity in the pelvis frame; commands (N, 3) (vx, vy [m/s], wz [rad/s]);
         grf, grf_max, grf_mean (N, 2) [N] per-foot vertical GRF (last substep, max and mean over substeps);
         contact (N, 2) bool; sole_pos, sole_vel (N, 2, 3) [m, m/s] world; torque (N, 29) [N m];
+        torque_history (N, H, 29) [N m] the applied PD torques of the same frames (a torque-aware GRF predictor);
         proprio_history (N, H, 93) [q, qd, qdd, base_ang_vel, projected_gravity] for the GRF predictor (a fixed
             buffer updated in place every step, oldest frame first).
     """
@@ -118,6 +119,7 @@ class G1Env(VecEnv):
         self._impact_reward_gt = wp.to_torch(self.sim.impact_reward_gt)
         self._policy_hist = z(n, cfg.history_length, self._policy_frame_dim())
         self.proprio_history = z(n, cfg.history_length, 3 * j + 6)
+        self.torque_history = z(n, cfg.history_length, j)  # applied PD torques [N m], same frames (torque-aware PINN)
         self._reward_terms = {k: (REWARD_TERMS[k], w) for k, w in cfg.rewards.weights.items() if w != 0.0}
         self._reward_scale = torch.tensor([w * self.dt for _, w in self._reward_terms.values()], device=d)
         self.episode_sums = z(n, len(self._reward_terms))  # (N, terms): weighted sums over the current episode
@@ -288,6 +290,8 @@ class G1Env(VecEnv):
         self.proprio_history.copy_(
             torch.where(mask[:, None, None], proprio[:, None, :].expand_as(self.proprio_history), self.proprio_history)
         )
+        self.torque_history.copy_(torch.where(mask[:, None, None], torch.zeros_like(self.torque_history),
+                                              self.torque_history))  # fmt: skip
 
     @property
     def sole_drop(self) -> torch.Tensor:
@@ -363,6 +367,7 @@ class G1Env(VecEnv):
         # a new tensor each step: observations handed out earlier stay as they were
         self._policy_hist = torch.cat([self._policy_hist[:, 1:], frame[:, None, :]], dim=1)
         self.proprio_history.copy_(torch.cat([self.proprio_history[:, 1:], proprio[:, None, :]], dim=1))
+        self.torque_history.copy_(torch.cat([self.torque_history[:, 1:], self.torque[:, None, :]], dim=1))
         return self._wrap_observations()
 
     def _wrap_observations(self) -> TensorDict:
@@ -381,10 +386,11 @@ class G1Env(VecEnv):
                  "sole_vel", "actions", "last_actions", "qdd", "_qd_prev", "commands", "_command_timer", "contact",
                  "first_contact", "feet_air_time", "last_air_time", "landing_force", "_touchdown_speed",
                  "episode_length_buf", "impact_alpha", "proprio_history", "non_finite_resets")  # fmt: skip
+    _SNAPSHOT_SINCE_V2 = ("torque_history",)  # absent from snapshots written before it existed: left as it is
 
     def state_dict(self) -> dict:
         """Everything needed to continue exactly: physics state, MuJoCo warm start, buffers, RNG, observations."""
-        d = {k: getattr(self, k).detach().clone().cpu() for k in self._SNAPSHOT}
+        d = {k: getattr(self, k).detach().clone().cpu() for k in self._SNAPSHOT + self._SNAPSHOT_SINCE_V2}
         d["_body_qd"] = wp.to_torch(self.sim.state_0.body_qd).clone().cpu()
         d["_qacc_warmstart"] = wp.to_torch(self.sim.solver.mjw_data.qacc_warmstart).clone().cpu()
         d["_policy_hist"] = self._policy_hist.clone().cpu()
@@ -404,6 +410,9 @@ class G1Env(VecEnv):
             self._switch_footwear(torch.ones(self.num_envs, dtype=torch.bool, device=self.device))
         for k in self._SNAPSHOT:
             getattr(self, k).copy_(d[k].to(self.device))
+        for k in self._SNAPSHOT_SINCE_V2:
+            if k in d:
+                getattr(self, k).copy_(d[k].to(self.device))
         wp.to_torch(self.sim.state_0.body_qd).copy_(d["_body_qd"].to(self.device))
         wp.to_torch(self.sim.solver.mjw_data.qacc_warmstart).copy_(d["_qacc_warmstart"].to(self.device))
         self._policy_hist = d["_policy_hist"].to(self.device)

@@ -65,6 +65,9 @@ for _name in FEATURE_FIELDS:
     FEATURE_SLICES[_name] = slice(_offset, _offset + FIELDS[_name].row_shape[0])
     _offset += FIELDS[_name].row_shape[0]
 NUM_FEATURES = _offset
+TORQUE_FEATURES = FEATURE_FIELDS + ("tau",)
+"""Per-frame input of a torque-aware model (``GRFModelConfig.torque_input``): the 93 values, then tau (29) [N m]."""
+NUM_TORQUE_FEATURES = NUM_FEATURES + NUM_JOINTS
 SESSION_META_KEYS = ("footwear", "surface", "motion_mode", "controller", "split")
 RATE_TOLERANCE = 0.1
 """Allowed relative deviation of a time step from 1 / rate_hz."""

@@ -103,7 +103,7 @@ def evaluate_checkpoint(
     target = target or ckpt["config"]["label"]
     sessions = checkpoint_split_sessions(ckpt, dataset, split)
     windows = WindowSet(sessions, history=model.config.history, label=target, motion_modes=dataset.motion_modes,
-                        device=next(model.parameters()).device)  # fmt: skip
+                        device=next(model.parameters()).device, fields=model.config.feature_fields)  # fmt: skip
     pred = predict_windows(model, windows, batch_size)
     last = windows.frame_index(torch.arange(len(windows), device=windows.device))[:, -1]
     truth = windows.labels[last].cpu().numpy()

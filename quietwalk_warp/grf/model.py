@@ -22,13 +22,15 @@ import numpy as np
 import torch
 from torch import nn
 
-from .data import FEATURE_SLICES, NUM_FEATURES, NUM_JOINTS
+from .data import FEATURE_FIELDS, FEATURE_SLICES, NUM_FEATURES, NUM_JOINTS, NUM_TORQUE_FEATURES, TORQUE_FEATURES
 from .dynamics import DynamicsKAN, PotentialKAN
 
 SEQUENCE_NETS = ("tcn", "gru")
 FEATURE_STD_FLOOR = {"q": 0.05, "qd": 0.5, "qdd": 5.0, "base_ang_vel": 0.1, "projected_gravity": 0.02}
 """Floors of the per-feature standard deviations [rad, rad/s, rad/s^2, rad/s, 1] that standardise the Sequence-Net
 input: a joint that barely moves in the training set must not turn small test-time motions into huge inputs."""
+TORQUE_STD_FLOOR = 1.0
+"""[N m] floor of the joint-torque standard deviations (torque-aware models)."""
 
 
 @dataclass
@@ -62,6 +64,10 @@ class GRFModelConfig:
     """lambda [m] of the DLS projection; None: 0.1 x the median ||J_i|| over the training frames."""
     train_smooth_beta: float | None = 0.1
     """beta [1/N] of the smooth clamp used in training; None: hard max in training too."""
+    torque_input: bool = False
+    """Beyond the paper: the Sequence-Net also reads each frame's joint torques tau (29) [N m] (a real G1 logs its
+    estimates; the env records the applied PD torque), so tau_eff no longer has to guess the actuation. Input frames
+    are then ``data.TORQUE_FEATURES`` (122 values); the datasets must hold ``tau``."""
 
     def __post_init__(self):
         self.dynamics_hidden = tuple(int(w) for w in self.dynamics_hidden)
@@ -88,6 +94,16 @@ class GRFModelConfig:
             raise ValueError(f"GRFModelConfig.dls_damping: must be > 0 or None, got {self.dls_damping}")
         if self.train_smooth_beta is not None and not self.train_smooth_beta > 0:
             raise ValueError(f"GRFModelConfig.train_smooth_beta: must be > 0 or None, got {self.train_smooth_beta}")
+
+    @property
+    def feature_fields(self) -> tuple[str, ...]:
+        """The per-frame input fields, in order (``data.FEATURE_FIELDS``, plus ``tau`` if ``torque_input``)."""
+        return TORQUE_FEATURES if self.torque_input else FEATURE_FIELDS
+
+    @property
+    def num_features(self) -> int:
+        """Per-frame input width F: 93, or 122 with ``torque_input``."""
+        return NUM_TORQUE_FEATURES if self.torque_input else NUM_FEATURES
 
     def kan_kwargs(self) -> dict:
         return {
@@ -137,7 +153,8 @@ class GRFOutput:
 
 
 class GRFPINN(nn.Module):
-    """Inverse-dynamics-constrained PINN: (B, H, 93) proprio windows -> per-frame vertical GRF (B, H, 2) [N].
+    """Inverse-dynamics-constrained PINN: (B, H, F) proprio windows -> per-frame vertical GRF (B, H, 2) [N]
+    (F = ``config.num_features``: 93, or 122 with the joint torques).
 
     Args:
         config: architecture.
@@ -159,31 +176,33 @@ class GRFPINN(nn.Module):
         self.potential = PotentialKAN(
             NUM_JOINTS, hidden=config.potential_hidden, potential_scale=config.potential_scale, **kan
         )
+        self.num_features = F = config.num_features
         if config.sequence_net == "tcn":
             self.sequence = CausalTCN(
-                NUM_FEATURES, NUM_JOINTS, hidden=config.sequence_hidden, layers=config.sequence_layers,
+                F, NUM_JOINTS, hidden=config.sequence_hidden, layers=config.sequence_layers,
                 kernel=config.sequence_kernel,
             )  # fmt: skip
         else:
             self.sequence = GRUNet(
-                NUM_FEATURES, NUM_JOINTS, hidden=config.sequence_hidden, layers=config.sequence_layers
+                F, NUM_JOINTS, hidden=config.sequence_hidden, layers=config.sequence_layers
             )
         with torch.no_grad():
             self.sequence.head.weight.mul_(config.tau_eff_init_scale)
             self.sequence.head.bias.zero_()
         self.register_buffer("effort_limit", torch.as_tensor(effort_limit, dtype=torch.float32))
-        self.register_buffer("feature_mean", torch.zeros(NUM_FEATURES))
-        self.register_buffer("feature_std", torch.ones(NUM_FEATURES))
+        self.register_buffer("feature_mean", torch.zeros(F))
+        self.register_buffer("feature_std", torch.ones(F))
         self.dls_damping = config.dls_damping if config.dls_damping is not None else 0.05
         self._chains = chains
         self._contact_jacobian = None
 
     # -- setup -------------------------------------------------------------------------------------------------------
     def set_normalisation(self, feature_mean: torch.Tensor, feature_std: torch.Tensor) -> None:
-        """Standardise the Sequence-Net input and the KAN inputs (q; q and g) by training-set statistics (93,)."""
+        """Standardise the Sequence-Net input and the KAN inputs (q; q and g) by training-set statistics (F,)."""
         floor = torch.zeros_like(feature_std)
         for name, value in FEATURE_STD_FLOOR.items():
             floor[FEATURE_SLICES[name]] = value
+        floor[NUM_FEATURES:] = TORQUE_STD_FLOOR  # the joint torques of a torque-aware model (empty slice otherwise)
         self.feature_mean.copy_(feature_mean)
         self.feature_std.copy_(torch.maximum(feature_std, floor))
         q, g = FEATURE_SLICES["q"], FEATURE_SLICES["projected_gravity"]
@@ -228,13 +247,14 @@ class GRFPINN(nn.Module):
         """Predict the per-frame GRF of proprio windows.
 
         Args:
-            features: (B, H, 93) windows, oldest frame first, layout ``data.FEATURE_FIELDS``.
+            features: (B, H, F) windows, oldest frame first, layout ``config.feature_fields``.
             last_only: compute the dynamics and forces of the last frame only (deployment); H' = 1.
             smooth: smooth clamp (default: ``self.training`` and ``train_smooth_beta`` set).
             create_graph: keep second-order graphs of G and C qd (default ``torch.is_grad_enabled()``).
         """
-        if features.ndim != 3 or features.shape[-1] != NUM_FEATURES:
-            raise ValueError(f"GRFPINN: features must be (B, H, {NUM_FEATURES}), got {tuple(features.shape)}")
+        if features.ndim != 3 or features.shape[-1] != self.num_features:
+            raise ValueError(f"GRFPINN: features must be (B, H, {self.num_features}) ({', '.join(self.config.feature_fields)}), "
+                             f"got {tuple(features.shape)}")
         if create_graph is None:
             create_graph = torch.is_grad_enabled()
         if smooth is None:
@@ -246,7 +266,7 @@ class GRFPINN(nn.Module):
         frames = features[:, -1:] if last_only else features
         tau_eff = tau_eff[:, -1:] if last_only else tau_eff
         Hp = frames.shape[1]
-        flat = frames.reshape(B * Hp, NUM_FEATURES)
+        flat = frames.reshape(B * Hp, self.num_features)
         q, qd, qdd = (flat[:, FEATURE_SLICES[k]] for k in ("q", "qd", "qdd"))
         gravity = flat[:, FEATURE_SLICES["projected_gravity"]]
         m_qdd, c_qd = self.dynamics(q, qd, qdd, create_graph=create_graph)

@@ -1,7 +1,8 @@
 """Frozen, batched GRF inference for the env's impact reward.
 
 ``GRFPredictor.predict(history)`` takes the env's proprio history as a (N, H, 93) tensor view (oldest frame first,
-per frame [q, qd, qdd, base_ang_vel, projected_gravity] as ``data.FEATURE_FIELDS``) and returns the last frame's
+per frame [q, qd, qdd, base_ang_vel, projected_gravity] as ``data.FEATURE_FIELDS``; a torque-aware model takes
+(N, H, 122) with the joint torques appended, ``data.TORQUE_FEATURES``) and returns the last frame's
 per-foot vertical GRF (N, 2) [N] with the hard clamp. The call never synchronises with the host: shapes are fixed at
 the first call (the same N every step), the dynamics of the last frame only are evaluated, and the gradients that
 G = dV/dq and C qd need are taken w.r.t. a detached copy of q with the parameters frozen (``requires_grad=False``),
@@ -23,7 +24,6 @@ from pathlib import Path
 
 import torch
 
-from .data import NUM_FEATURES
 from .model import GRFPINN
 from .train import load_checkpoint
 
@@ -48,6 +48,7 @@ class GRFPredictor:
             p.requires_grad_(False)
         self.device = next(model.parameters()).device
         self.history = model.config.history
+        self.num_features = model.config.num_features  # 93, or 122 for a torque-aware model
         self.use_cuda_graph = bool(use_cuda_graph) and self.device.type == "cuda"
         self.zero_copy = bool(zero_copy)
         self.warmup = warmup
@@ -72,9 +73,10 @@ class GRFPredictor:
     def _check(self, history: torch.Tensor) -> None:
         if not isinstance(history, torch.Tensor):
             raise TypeError(f"GRFPredictor.predict: expected a torch.Tensor, got {type(history).__name__}")
-        if history.ndim != 3 or history.shape[1] != self.history or history.shape[2] != NUM_FEATURES:
+        if history.ndim != 3 or history.shape[1] != self.history or history.shape[2] != self.num_features:
             raise ValueError(
-                f"GRFPredictor.predict: history must be (N, {self.history}, {NUM_FEATURES}), got {tuple(history.shape)}"
+                f"GRFPredictor.predict: history must be (N, {self.history}, {self.num_features}) "
+                f"({', '.join(self.model.config.feature_fields)}), got {tuple(history.shape)}"
             )
         if history.device != self.device:
             raise ValueError(f"GRFPredictor.predict: history on {history.device}, model on {self.device}")
@@ -135,5 +137,20 @@ class GRFPredictor:
     __call__ = predict
 
     def grf_provider(self):
-        """A ``grf_provider`` for ``envs.g1.G1Env``: ``env -> predict(env.proprio_history)`` (N, 2) [N]."""
-        return lambda env: self.predict(env.proprio_history)
+        """A ``grf_provider`` for ``envs.g1.G1Env``: ``env -> predict(env.proprio_history)`` (N, 2) [N]; a torque-aware
+        model reads [proprio_history, torque_history] through one persistent buffer (written in place each step, so
+        the CUDA graph still reads the same memory)."""
+        if not self.model.config.torque_input:
+            return lambda env: self.predict(env.proprio_history)
+        buffers: dict[int, torch.Tensor] = {}
+
+        def provide(env) -> torch.Tensor:
+            proprio, torque = env.proprio_history, env.torque_history
+            with torch.inference_mode(False):  # rsl-rl rollouts run in inference mode; the buffer is a normal tensor
+                buf = buffers.get(id(env))
+                if buf is None:
+                    buf = buffers[id(env)] = torch.empty(*proprio.shape[:2], self.num_features, device=proprio.device)
+                torch.cat([proprio, torque], dim=2, out=buf)
+            return self.predict(buf)
+
+        return provide

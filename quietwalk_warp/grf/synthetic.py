@@ -100,6 +100,13 @@ def synthetic_session(
     }[motion_mode]
     grf_50 = grf[pick]
     grf_insole, cells = simulate_insole(grf_50, rng, insole or InsoleModel())
+    # Joint torques a robot would log: each stance leg's hip pitch, knee and ankle pitch carry its vertical force
+    # through fixed lever arms [m] (a crude stand-in for J^T f) plus a pose-dependent gravity part and noise.
+    tau = np.zeros((steps, NUM_JOINTS))
+    for foot, leg in enumerate(_LEGS):
+        for joint, arm in ((leg[0], 0.12), (leg[3], -0.20), (leg[4], 0.08)):
+            tau[:, joint] = arm * grf_50[:, foot] + 5.0 * np.sin(q[pick][:, joint])
+    tau += rng.normal(0.0, 0.5, tau.shape)
     f32 = lambda a: np.ascontiguousarray(a, dtype=np.float32)
     return {
         "q": f32(q[pick]),
@@ -112,6 +119,7 @@ def synthetic_session(
         "insole_cells": cells,
         "contact": grf_50 > 1.0,
         "command": f32(np.tile(command, (steps, 1))),
+        "tau": f32(tau),
         "time": np.arange(steps) / rate_hz,
     }
 

@@ -231,10 +231,12 @@ def train_grf(
             raise ValueError(f"train_grf: the {name} split is empty (sessions: {len(dataset.sessions)}); "
                              "add sessions or set their 'split'")  # fmt: skip
     H = config.model.history
+    fields = config.model.feature_fields
     train_set = WindowSet(
-        splits["train"], history=H, label=config.label, motion_modes=dataset.motion_modes, device=device
+        splits["train"], history=H, label=config.label, motion_modes=dataset.motion_modes, device=device, fields=fields
     )
-    val_set = WindowSet(splits["val"], history=H, label=config.label, motion_modes=dataset.motion_modes, device=device)
+    val_set = WindowSet(splits["val"], history=H, label=config.label, motion_modes=dataset.motion_modes, device=device,
+                        fields=fields)  # fmt: skip
     if len(train_set) == 0 or len(val_set) == 0:
         raise ValueError(f"train_grf: no {H}-frame windows in the train or val split (sessions shorter than H?)")
     stats = train_set.stats()

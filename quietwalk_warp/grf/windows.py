@@ -11,7 +11,7 @@ from collections.abc import Sequence
 import numpy as np
 import torch
 
-from .data import FEATURE_FIELDS, LABEL_FIELDS, DatasetSchemaError, Session, session_motion_modes
+from .data import FEATURE_FIELDS, FIELDS, LABEL_FIELDS, DatasetSchemaError, Session, session_motion_modes
 
 
 class WindowSet:
@@ -23,9 +23,11 @@ class WindowSet:
         label: the field used as the GRF target ("grf_insole" or "grf").
         motion_modes: the file's per-step motion-mode names (for per-step ``motion_mode`` arrays).
         device: where the tensors live.
+        fields: the per-frame input fields, concatenated in order (``data.FEATURE_FIELDS``; a torque-aware model
+            uses ``data.TORQUE_FEATURES``: every session must then hold ``tau``).
 
     Attributes:
-        features: (N, 93) float32, per-frame [q, qd, qdd, base_ang_vel, projected_gravity].
+        features: (N, F) float32, per-frame input (F = 93: [q, qd, qdd, base_ang_vel, projected_gravity]; 122 with tau).
         labels: (N, 2) float32 [N], the target GRF per foot.
         grf_true: (N, 2) float32 [N] true GRF where every session has it, else None.
         mode_index: (N,) long, index into ``mode_names``.
@@ -40,6 +42,7 @@ class WindowSet:
         label: str = "grf_insole",
         motion_modes: tuple[str, ...] = (),
         device: str | torch.device = "cpu",
+        fields: tuple[str, ...] = FEATURE_FIELDS,
     ):
         if history < 1:
             raise ValueError(f"WindowSet: history must be >= 1, got {history}")
@@ -55,7 +58,11 @@ class WindowSet:
                 raise DatasetSchemaError(
                     f"label field missing (training label is {label!r})", session=s.id, field=label
                 )
-            features.append(np.concatenate([s.arrays[name] for name in FEATURE_FIELDS], axis=1))
+            for name in fields:
+                if name not in s.arrays:
+                    raise DatasetSchemaError("input field missing (the model reads it every frame)", session=s.id,
+                                             field=name)
+            features.append(np.concatenate([s.arrays[name] for name in fields], axis=1))
             labels.append(s.arrays[label])
             truths.append(s.arrays.get("grf"))
             modes.append(session_motion_modes(s, motion_modes))
@@ -69,7 +76,8 @@ class WindowSet:
         self.device = torch.device(device)
         as_t = lambda a, dt=torch.float32: torch.as_tensor(np.ascontiguousarray(a), dtype=dt, device=self.device)
         empty = np.zeros((0,))
-        self.features = as_t(np.concatenate(features) if features else np.zeros((0, 93)))
+        width = sum(FIELDS[name].row_shape[0] for name in fields)
+        self.features = as_t(np.concatenate(features) if features else np.zeros((0, width)))
         self.labels = as_t(np.concatenate(labels) if labels else np.zeros((0, 2)))
         self.grf_true = as_t(np.concatenate(truths)) if truths and all(t is not None for t in truths) else None
         self.mode_index = as_t(np.array([lookup[m] for m in np.concatenate(modes)]) if modes else empty, torch.long)
