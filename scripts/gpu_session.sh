@@ -43,7 +43,7 @@ case "$mode" in
   sweep)
     # solver settings at 4,096 worlds: raw Newton and the env under each (one JSON per setting, a line each)
     settings=("--solver-iterations=10 --ls-iterations=20" "--solver-iterations=5 --ls-iterations=10"
-              "--solver-iterations=3 --ls-iterations=6")
+              "--solver-iterations=3 --ls-iterations=6" "--env-set=compile_rewards=true")
     i=0
     for setting in "${settings[@]}"; do
       i=$((i + 1))
