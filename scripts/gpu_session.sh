@@ -7,6 +7,7 @@
 #   bash scripts/gpu_session.sh check            # versions + the CUDA tests (those that need no CPU Warp kernels)
 #   bash scripts/gpu_session.sh train SECONDS    # one resumable D1 training piece -> $OUT (light checkpoint, export)
 #   bash scripts/gpu_session.sh sweep            # raw vs env at 4,096 worlds under several solver settings
+#   bash scripts/gpu_session.sh grf SECONDS      # GRF PINN training piece on the GPU (datasets staged in /tmp/data)
 #   bash scripts/gpu_session.sh cache            # the Warp kernel cache (ours included) -> $OUT, for the next prepare.sh
 #   bash scripts/gpu_session.sh grfc             # the GRF predictor with torch.compile + CUDA graph
 #   bash scripts/gpu_session.sh finish           # play metrics + walking GRF datasets (<16 MiB each) -> $OUT
@@ -56,6 +57,17 @@ case "$mode" in
     # the Warp kernel cache with our kernels compiled for this GPU: put it at ~/.cache/quietwalk-gpu/
     # warp-kernel-cache.tar.xz on the developer machine, and the next prepare.sh ships it (no compiling next time)
     tar cf - -C /root/.cache/warp . | xz -3 -T0 > "$OUT/warp-kernel-cache.tar.xz"; ls -la "$OUT/warp-kernel-cache.tar.xz"
+    ;;
+  grf)
+    # GRF PINN training on the GPU (resumable; run again to continue). The datasets travel in carries of < 64 MiB:
+    # .gpu/w (grf_walk_v1.h5 + the loss config), .gpu/sa and .gpu/sb (grf_sim_v1.h5 split with `split -b 31m`),
+    # each copied to /tmp/data by its own call first.
+    secs=${2:-540}
+    [ -f /tmp/data/grf_sim_v1.h5 ] || cat /tmp/data/sim.part* > /tmp/data/grf_sim_v1.h5
+    timeout "$secs" python -m quietwalk_warp.cli train-grf /tmp/data/grf_sim_v1.h5 /tmp/data/grf_walk_v1.h5 \
+      --out /tmp/qw/grf --epochs 200 --batch-size 1024 --steps-per-epoch 100 --config /tmp/data/mass_prior.json \
+      --device cuda:0 2>&1 | grep -v "^Module" | tail -30
+    mkdir -p "$OUT/grf" && cp /tmp/qw/grf/*.json /tmp/qw/grf/best.pt /tmp/qw/grf/last.pt "$OUT/grf/" 2>/dev/null
     ;;
   grfc)
     timeout "${GRFC_TIMEOUT:-180}" python -m quietwalk_warp.cli bench grf --device cuda:0 --num-envs 4096 --seconds 2 \
