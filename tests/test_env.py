@@ -249,3 +249,17 @@ def test_compiled_rewards_equal_eager():
         (_, r0, _, _), (_, r1, _, _) = (env.step(a) for env in envs)
         torch.testing.assert_close(r1, r0, rtol=1e-5, atol=1e-6)
     torch.testing.assert_close(envs[1].episode_sums, envs[0].episode_sums, rtol=1e-5, atol=1e-6)
+
+
+def test_snapshot_from_before_torque_history_still_loads():
+    """Env snapshots written before ``torque_history`` existed load (the field is left as it is)."""
+    env = G1Env(g1_stand(num_envs=2, device="cpu"))
+    env.reset()
+    for _ in range(3):
+        env.step(torch.zeros(2, 29))
+    snap = env.state_dict()
+    assert "torque_history" in snap and torch.equal(snap["torque_history"][:, -1], env.torque.cpu())
+    old = {k: v for k, v in snap.items() if k != "torque_history"}
+    env.step(torch.zeros(2, 29))
+    env.load_state_dict(old)
+    torch.testing.assert_close(env._joint_q.cpu(), snap["_joint_q"])
