@@ -129,7 +129,7 @@ def bench_env(device: str, num_envs: int, seconds: float = 3.0, env_overrides: d
 
 
 def bench_predictor(device: str, num_envs: int, seconds: float = 3.0, model_path=None, compile: bool = False) -> dict:
-    """The frozen GRF predictor (shipped C1 unless ``model_path``) on a (num_envs, 6, 93) history: ms per call
+    """The frozen GRF predictor (shipped C1 unless ``model_path``) on a (num_envs, H, F) history: ms per call
     (CUDA graph on GPUs, eager on the CPU), as the env's impact reward calls it once per policy step."""
     import importlib.resources
 
@@ -140,7 +140,7 @@ def bench_predictor(device: str, num_envs: int, seconds: float = 3.0, model_path
     path = model_path or importlib.resources.files("quietwalk_warp.models") / "grf_pinn_c1.pt"
     predictor = GRFPredictor.from_checkpoint(path, device, compile=compile)
     gen = torch.Generator().manual_seed(0)
-    history = (0.3 * torch.randn(num_envs, 6, 93, generator=gen)).to(device)
+    history = (0.3 * torch.randn(num_envs, predictor.history, predictor.num_features, generator=gen)).to(device)
     t0 = time.perf_counter()
     predictor(history)  # fixes the shapes (and captures the graph on CUDA; compiles first with compile=True)
     first_s = time.perf_counter() - t0

@@ -95,11 +95,11 @@ def main(args) -> int:
     else:
         cfg = g1_stand(num_envs=args.num_envs, device=args.device, seed=args.seed)
         mode = "scripted weight shifts and squats (no walking policy shipped yet)"
-    predictor, grf_path = None, Path(args.grf_model) if args.grf_model else MODELS / "grf_pinn_c1.pt"
+    grf_provider, grf_path = None, Path(args.grf_model) if args.grf_model else MODELS / "grf_pinn_c1.pt"
     if args.grf_model or grf_path.is_file():
         from .grf.predictor import GRFPredictor
 
-        predictor = GRFPredictor.from_checkpoint(grf_path, cfg.device)
+        grf_provider = GRFPredictor.from_checkpoint(grf_path, cfg.device).grf_provider()  # env -> (N, 2) [N]
     print(f"quietwalk demo: {cfg.num_envs} worlds on {cfg.device}, {args.seconds} s, {mode}")
     t0 = time.perf_counter()
     env = G1Env(cfg)
@@ -119,7 +119,7 @@ def main(args) -> int:
         for _ in range(steps):
             actions = (policy or policy_fn)(obs["policy"])
             obs, _, _, _ = env.step(actions)
-            pred = predictor.predict(env.proprio_history) if predictor is not None else None
+            pred = grf_provider(env) if grf_provider is not None else None
             rec.record(grf_pred=pred)
             if live is not None:
                 live.update(grf_pred=pred)
@@ -131,7 +131,7 @@ def main(args) -> int:
     metrics = rollout_metrics(arrays, env.dt, mass)
     metrics.update(mode=mode, device=cfg.device, wall_s=round(wall, 2), steps_per_s=round(steps * env.num_envs / wall, 1),
                    total_mass_kg=mass, falls=int(env._log["Episode_Termination/fall"] > 0))
-    if predictor is not None:
+    if grf_provider is not None:
         metrics["grf_predictor"] = {"model": grf_path.name, **grf_prediction_metrics(arrays)}
     rec.save(out / "demo.rollout.npz")
     if not args.no_html:

@@ -59,7 +59,7 @@ def _train(args) -> int:
 
         predictor = GRFPredictor.from_checkpoint(args.grf_predictor, cfg.env.device,
                                                  compile=bool(getattr(args, "grf_compile", False)))
-        grf_provider = lambda env: predictor.predict(env.proprio_history)  # noqa: E731
+        grf_provider = predictor.grf_provider()  # the env's histories in the layout the model reads
     if args.dry_run:
         from .distributed import rank_info
 
