@@ -13,6 +13,8 @@ import numpy as np
 
 ACTION_MODES = ("delta", "offset")
 FOOT_COLLISIONS = ("auto", "menagerie", "spheres")
+SOLVER_INTEGRATORS = ("implicitfast", "euler")
+SOLVER_JACOBIANS = ("auto", "dense", "sparse")
 
 
 @dataclass
@@ -110,6 +112,8 @@ class G1EnvConfig:
     solver_iterations: int = 10
     solver_ls_iterations: int = 20
     solver_tolerance: float | None = None  # Newton-solver early-exit tolerance; None: MuJoCo's default (1e-8)
+    solver_integrator: str = "implicitfast"  # MuJoCo integrator: "implicitfast" (joint damping implicit) or "euler"
+    solver_jacobian: str = "auto"  # constraint Jacobian layout: "auto" (dense for the G1's 35 DOF), "dense", "sparse"
     njmax: int | None = None  # constraint rows per world; None: sized for the foot spheres (80 for the menagerie's)
     nconmax: int | None = None  # contacts per world; None: sized for the foot spheres (24 for the menagerie's)
     commands: CommandConfig = field(default_factory=CommandConfig)
@@ -137,6 +141,9 @@ class G1EnvConfig:
             isinstance(self.solver_tolerance, (int, float)) and 0 < self.solver_tolerance < 1
         ):
             raise ValueError(f"solver_tolerance: expected a number in (0, 1) or None, got {self.solver_tolerance!r}")
+        for name, options in (("solver_integrator", SOLVER_INTEGRATORS), ("solver_jacobian", SOLVER_JACOBIANS)):
+            if getattr(self, name) not in options:
+                raise ValueError(f"{name}: expected one of {options}, got {getattr(self, name)!r}")
         for name in ("njmax", "nconmax"):
             if getattr(self, name) is not None:
                 _positive_int(getattr(self, name), name)

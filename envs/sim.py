@@ -227,8 +227,9 @@ class G1Sim:
             self.solver = newton.solvers.SolverMuJoCo(
                 self.model,
                 solver="newton",
-                integrator="implicitfast",
+                integrator=cfg.solver_integrator,
                 cone="pyramidal",
+                jacobian=cfg.solver_jacobian,
                 iterations=cfg.solver_iterations,
                 ls_iterations=cfg.solver_ls_iterations,
                 tolerance=cfg.solver_tolerance,

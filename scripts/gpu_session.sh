@@ -43,8 +43,8 @@ case "$mode" in
     ;;
   sweep)
     # solver settings at 4,096 worlds: raw Newton and the env under each (one JSON per setting, a line each)
-    settings=("--solver-iterations=10 --ls-iterations=20" "--solver-iterations=5 --ls-iterations=10"
-              "--solver-iterations=3 --ls-iterations=6" "--env-set=compile_rewards=true")
+    # (session 3 swept iterations 10/20, 5/10, 3/6 and compile_rewards: docs/bench/h100_solver_sweep_2026-12-12.json)
+    IFS=';' read -r -a settings <<< "${SWEEP:-;--env-set=solver_integrator=euler;--env-set=solver_jacobian=sparse;--env-set=grf_every_substep=false}"
     i=0
     for setting in "${settings[@]}"; do
       i=$((i + 1))
