@@ -26,6 +26,9 @@ class CommandConfig:
     ang_vel_z: tuple[float, float] = (-1.0, 1.0)  # [rad/s] yaw rate
     resample_time: tuple[float, float] = (4.0, 8.0)  # [s] time between resamples (uniform)
     standing_fraction: float = 0.1  # share of commands that are exactly zero
+    # share of the other commands that keep one axis only (pure forward/backward, sideways or turning, each a third):
+    # without them a policy meets side-stepping and turning in place only as rare corners of the uniform box
+    single_axis_fraction: float = 0.2
     fixed: tuple[float, float, float] | None = None  # (vx, vy, wz): every world gets this command (evaluation)
 
 
@@ -44,7 +47,8 @@ class RewardConfig:
             "upright": 1.0,
             "lin_vel_z": -2.0,
             "ang_vel_xy": -0.05,
-            "joint_deviation": -0.5,
+            "joint_deviation": -0.5,  # waist and arms
+            "hip_deviation": -0.1,  # hip roll/yaw (Isaac Lab G1: -0.1); -0.5 with the arms in D1's first 1,200 iterations
             "energy": -2e-4,
             "action_rate": -0.01,
             "joint_acc": -1e-7,
@@ -113,6 +117,7 @@ class G1EnvConfig:
     solver_ls_iterations: int = 20
     solver_tolerance: float | None = None  # Newton-solver early-exit tolerance; None: MuJoCo's default (1e-8)
     solver_integrator: str = "implicitfast"  # MuJoCo integrator: "implicitfast" (joint damping implicit) or "euler"
+    solver_warn_iterations: bool = False  # let mujoco_warp print each "iterations limit reached" (routine in RL)
     solver_jacobian: str = "auto"  # constraint Jacobian layout: "auto" (dense for the G1's 35 DOF), "dense", "sparse"
     njmax: int | None = None  # constraint rows per world; None: sized for the foot spheres (80 for the menagerie's)
     nconmax: int | None = None  # contacts per world; None: sized for the foot spheres (24 for the menagerie's)
@@ -170,8 +175,9 @@ class G1EnvConfig:
             lo, hi = _pair(getattr(c, name), f"commands.{name}")
             if name == "resample_time" and lo <= 0:
                 raise ValueError(f"commands.resample_time: must be > 0, got {(lo, hi)}")
-        if not 0.0 <= c.standing_fraction <= 1.0:
-            raise ValueError(f"commands.standing_fraction: must lie in [0, 1], got {c.standing_fraction}")
+        for name in ("standing_fraction", "single_axis_fraction"):
+            if not 0.0 <= getattr(c, name) <= 1.0:
+                raise ValueError(f"commands.{name}: must lie in [0, 1], got {getattr(c, name)}")
         if c.fixed is not None and (len(c.fixed) != 3 or not all(math.isfinite(v) for v in c.fixed)):
             raise ValueError(f"commands.fixed: expected (vx, vy, wz) finite, got {c.fixed!r}")
         r = self.rewards

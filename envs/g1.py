@@ -25,8 +25,10 @@ from .config import G1EnvConfig
 from .rewards import REWARD_TERMS
 from .sim import G1Sim
 
-POSTURE_JOINTS = (1, 2, 7, 8, 12, 13, 14) + tuple(range(15, 29))
-"""Joints the joint_deviation term keeps near the default pose: hip roll/yaw, waist, arms."""
+POSTURE_JOINTS = (12, 13, 14) + tuple(range(15, 29))
+"""Joints the joint_deviation term keeps near the default pose: waist, arms."""
+HIP_POSTURE_JOINTS = (1, 2, 7, 8)
+"""Joints of the (lighter) hip_deviation term: hip roll and yaw, which side-stepping and turning must use."""
 
 
 class G1Env(VecEnv):
@@ -107,6 +109,7 @@ class G1Env(VecEnv):
         mid, half = 0.5 * (lower + upper), 0.5 * (upper - lower) * cfg.rewards.soft_joint_limit
         self.soft_q_lower, self.soft_q_upper = mid - half, mid + half
         self.posture_joints = torch.as_tensor(POSTURE_JOINTS, device=d)
+        self.hip_posture_joints = torch.as_tensor(HIP_POSTURE_JOINTS, device=d)
         self.actions, self.last_actions = z(n, j), z(n, j)
         self.qdd, self._qd_prev = z(n, j), z(n, j)
         self.commands, self._command_timer = z(n, 3), z(n)
@@ -346,6 +349,10 @@ class G1Env(VecEnv):
         else:
             lo, hi = self._command_lo, self._command_hi
             new = lo + (hi - lo) * self._rand(n, 3)
+            if c.single_axis_fraction > 0:  # keep one axis (uniform among x, y, yaw) in this share of commands
+                axis = torch.floor(3.0 * self._rand(n, 1)).clamp_(max=2)
+                keep = torch.arange(3, device=self.device)[None, :] == axis
+                new = torch.where((self._rand(n, 1) < c.single_axis_fraction) & ~keep, torch.zeros_like(new), new)
             new = torch.where(self._rand(n, 1) < c.standing_fraction, torch.zeros_like(new), new)
         self.commands.copy_(torch.where(due[:, None], new, self.commands))
         period = c.resample_time[0] + (c.resample_time[1] - c.resample_time[0]) * self._rand(n)

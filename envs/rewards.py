@@ -42,8 +42,13 @@ def ang_vel_xy(env: G1Env) -> torch.Tensor:
 
 
 def joint_deviation(env: G1Env) -> torch.Tensor:
-    """Sum |q - q0| over hip roll/yaw, waist and arm joints [rad] (legs' pitch joints are free to walk)."""
+    """Sum |q - q0| over the waist and arm joints [rad]."""
     return torch.sum(torch.abs(env.q[:, env.posture_joints] - env.default_q[env.posture_joints]), dim=1)
+
+
+def hip_deviation(env: G1Env) -> torch.Tensor:
+    """Sum |q - q0| over hip roll and yaw [rad] (weighted lighter: side steps and turns need them)."""
+    return torch.sum(torch.abs(env.q[:, env.hip_posture_joints] - env.default_q[env.hip_posture_joints]), dim=1)
 
 
 def energy(env: G1Env) -> torch.Tensor:
@@ -113,8 +118,8 @@ def impact(env: G1Env) -> torch.Tensor:
 REWARD_TERMS: dict[str, Callable] = {
     f.__name__: f
     for f in (
-        track_lin_vel_xy, track_ang_vel_z, upright, lin_vel_z, ang_vel_xy, joint_deviation, energy, action_rate,
-        joint_acc, joint_limits, feet_air_time, foot_slip, foot_clearance, feet_orientation, alive, termination,
-        impact,
+        track_lin_vel_xy, track_ang_vel_z, upright, lin_vel_z, ang_vel_xy, joint_deviation, hip_deviation, energy,
+        action_rate, joint_acc, joint_limits, feet_air_time, foot_slip, foot_clearance, feet_orientation, alive,
+        termination, impact,
     )
 }  # fmt: skip

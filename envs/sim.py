@@ -173,6 +173,15 @@ def _foot_spheres(b: newton.ModelBuilder, count: int) -> np.ndarray:
     return np.asarray(out, dtype=np.int64)
 
 
+def quiet_iteration_warnings(solver) -> None:
+    """Stop mujoco_warp printing "solver/linesearch iterations limit reached" from its kernels: with the few
+    iterations RL uses that is routine, not a fault. Capacity overflows (constraints, contacts) still print."""
+    from mujoco_warp import OverflowType
+
+    opt = solver.mjw_model.opt
+    opt.warn_overflow = int(opt.warn_overflow) & ~int(OverflowType.ITERATIONS | OverflowType.LS_ITERATIONS)
+
+
 def solver_capacity(cfg: G1EnvConfig, foot_spheres: int) -> tuple[int, int]:
     """(njmax, nconmax) per world: the config's values, or sized for 2 * foot_spheres contacts (4 constraint rows
     each, pyramidal cone, condim 3) plus joint limits. For the menagerie's 4 spheres on a plane: (80, 24)."""
@@ -236,6 +245,8 @@ class G1Sim:
                 njmax=self.njmax,
                 nconmax=self.nconmax,
             )
+            if not cfg.solver_warn_iterations:
+                quiet_iteration_warnings(self.solver)
             self.state_0 = self.model.state()
             self.state_1 = self.model.state()
             self.control = self.model.control()

@@ -126,6 +126,24 @@ def test_determinism_under_seed():
     assert not torch.equal(a[2], c[2])
 
 
+def test_solver_options_keep_standing_physics_and_quiet_iteration_warnings(stand_env):
+    from mujoco_warp import OverflowType
+
+    warn = int(stand_env.sim.solver.mjw_model.opt.warn_overflow)
+    assert not warn & (OverflowType.ITERATIONS | OverflowType.LS_ITERATIONS), "routine iteration limits must not print"
+    assert warn & OverflowType.NEFC, "constraint-capacity overflows must still print"
+    env = G1Env(g1_stand(num_envs=2, device="cpu", solver_integrator="euler", solver_jacobian="sparse"))
+    env.reset()
+    zeros = torch.zeros(env.num_envs, env.num_actions)
+    sums = []
+    for _ in range(50):  # 1 s
+        _, _, dones, _ = env.step(zeros)
+        assert not dones.any()
+        sums.append(env.grf_mean.sum(1).clone())
+    ratio = torch.stack(sums[25:]).mean(0) / (total_mass(env) * G)
+    assert torch.all((ratio - 1).abs() < 0.03), ratio
+
+
 @pytest.mark.parametrize(
     "field,value,match",
     [
@@ -135,6 +153,8 @@ def test_determinism_under_seed():
         ("action_mode", "torque", "action_mode"),
         ("gains", "floppy", "gains"),
         ("footwear", (), "footwear"),
+        ("solver_integrator", "rk4", "solver_integrator"),
+        ("solver_jacobian", "banded", "solver_jacobian"),
     ],
 )
 def test_invalid_config_names_the_field(field, value, match):
@@ -155,6 +175,44 @@ def test_invalid_nested_config_and_device():
     for bad in ("gpu", "cuda:x", "cuda:99"):
         with pytest.raises(ValueError, match="device"):
             G1Env(G1EnvConfig(num_envs=1, device=bad))
+
+
+def test_command_sampling_has_standing_and_single_axis_shares():
+    env = G1Env(g1_flat(num_envs=8, device="cpu", seed=3))
+    c = env.cfg.commands
+    samples = []
+    for _ in range(300):
+        env._command_timer.zero_()  # every world due
+        env._resample_commands()
+        samples.append(env.commands.clone())
+    cmd = torch.cat(samples)  # (2400, 3)
+    lo = torch.tensor([c.lin_vel_x[0], c.lin_vel_y[0], c.ang_vel_z[0]])
+    hi = torch.tensor([c.lin_vel_x[1], c.lin_vel_y[1], c.ang_vel_z[1]])
+    assert ((cmd >= lo) & (cmd <= hi)).all()
+    nonzero = cmd != 0
+    standing = (~nonzero).all(1).float().mean()
+    single = nonzero.sum(1) == 1
+    assert abs(standing - c.standing_fraction) < 0.03, standing
+    expected_single = (1 - c.standing_fraction) * c.single_axis_fraction
+    assert abs(single.float().mean() - expected_single) < 0.03, single.float().mean()
+    per_axis = nonzero[single].float().mean(0)  # each axis about a third of the single-axis commands
+    assert ((per_axis - 1 / 3).abs() < 0.08).all(), per_axis
+
+
+def test_posture_terms_split_hips_from_waist_and_arms():
+    from quietwalk_warp.envs.rewards import hip_deviation, joint_deviation
+
+    env = G1Env(g1_flat(num_envs=2, device="cpu", seed=1))
+    env.reset()
+    gen = torch.Generator().manual_seed(0)
+    for _ in range(5):
+        env.step(0.5 * torch.randn(2, 29, generator=gen))
+    dev = (env.q - env.default_q).abs()
+    hips = [1, 2, 7, 8]  # left/right hip roll and yaw
+    rest = [12, 13, 14] + list(range(15, 29))  # waist, arms
+    torch.testing.assert_close(hip_deviation(env), dev[:, hips].sum(1))
+    torch.testing.assert_close(joint_deviation(env), dev[:, rest].sum(1))
+    assert env.cfg.rewards.weights["hip_deviation"] > env.cfg.rewards.weights["joint_deviation"]  # lighter penalty
 
 
 def test_config_dict_round_trip():
