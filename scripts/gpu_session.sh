@@ -67,7 +67,7 @@ case "$mode" in
     name=${GRF_NAME:-grf}
     [ -f /tmp/data/grf_sim_v1.h5 ] || { cat /tmp/data/sim.part* > /tmp/data/sim.tmp && mv /tmp/data/sim.tmp /tmp/data/grf_sim_v1.h5; }
     timeout "$secs" python -m quietwalk_warp.cli train-grf /tmp/data/grf_sim_v1.h5 /tmp/data/grf_walk_v1.h5 \
-      --out "/tmp/qw/$name" --epochs 200 --batch-size 1024 --steps-per-epoch 100 \
+      --out "/tmp/qw/$name" --epochs 200 --batch-size 1024 --steps-per-epoch 100 --lr-decay-epochs ${GRF_DECAY:-50} \
       --config "${GRF_CONFIG:-/tmp/data/mass_prior.json}" --device cuda:0 2>&1 | grep -v "^Module" | tail -30
     mkdir -p "$OUT/$name" && cp /tmp/qw/$name/*.json /tmp/qw/$name/best.pt /tmp/qw/$name/last.pt "$OUT/$name/" 2>/dev/null
     ;;

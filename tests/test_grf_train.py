@@ -97,6 +97,26 @@ def test_resume_continues_identically(dataset_path, tmp_path):
         train_grf(dataset_path, tmp_path / "part", _config(epochs=3, steps_per_epoch=3, lr=5e-4), log=None)
 
 
+def test_learning_rate_anneals_over_the_last_epochs(dataset_path, tmp_path):
+    from quietwalk_warp.grf.train import learning_rate
+
+    constant = _config(epochs=10)
+    assert [learning_rate(constant, e) for e in range(10)] == [constant.lr] * 10
+    cfg = _config(epochs=10, lr_decay_epochs=4, lr_min=1e-5)
+    rates = [learning_rate(cfg, e) for e in range(10)]
+    assert rates[:6] == [cfg.lr] * 6 and rates[-1] == pytest.approx(1e-5)
+    assert all(a > b for a, b in zip(rates[5:], rates[6:])), rates  # strictly falling over the last 4 epochs
+    for bad, match in (({"lr_decay_epochs": 11}, "lr_decay_epochs"), ({"lr_min": 1.0}, "lr_min")):
+        with pytest.raises(ValueError, match=match):
+            _config(epochs=10, **bad)
+    # a constant-rate run resumed with an annealed tail: allowed, and the tail's rates are what was asked
+    train_grf(dataset_path, tmp_path / "run", _config(epochs=2, steps_per_epoch=2), log=None)
+    tail = _config(epochs=4, steps_per_epoch=2, lr_decay_epochs=2)
+    history = train_grf(dataset_path, tmp_path / "run", tail, log=None).history
+    assert [h["lr"] for h in history[2:]] == pytest.approx([learning_rate(tail, 2), learning_rate(tail, 3)])
+    assert history[-1]["lr"] == pytest.approx(tail.lr_min)
+
+
 def test_predictor_matches_model_and_keeps_shapes(dataset_path, trained):
     out, _ = trained
     predictor = GRFPredictor.from_checkpoint(out / "best.pt", "cpu")

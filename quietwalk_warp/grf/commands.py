@@ -19,10 +19,12 @@ def _train(args: argparse.Namespace) -> int:
 
     config = GRFTrainConfig(
         epochs=args.epochs, batch_size=args.batch_size, seed=args.seed, device=args.device, label=args.label,
-        steps_per_epoch=args.steps_per_epoch, lr=args.lr,
+        steps_per_epoch=args.steps_per_epoch, lr=args.lr, lr_decay_epochs=args.lr_decay_epochs,
     )  # fmt: skip
     if args.config:
         overrides = json.loads(Path(args.config).read_text())
+        if args.lr_decay_epochs:
+            overrides["lr_decay_epochs"] = args.lr_decay_epochs  # the flag wins over the file
         config = GRFTrainConfig.from_dict({**config.to_dict(), **overrides})
         config = replace(config, device=args.device)
     dataset = load_datasets(args.data)
@@ -123,6 +125,8 @@ def register(subparsers) -> None:
     p.add_argument("--batch-size", type=int, default=256, help="windows per batch (default 256)")
     p.add_argument("--lr", type=float, default=1e-3, help="Adam learning rate (default 1e-3)")
     p.add_argument("--steps-per-epoch", type=int, default=None, help="batches per epoch (default: one pass)")
+    p.add_argument("--lr-decay-epochs", type=int, default=0,
+                   help="anneal the rate (half cosine to 1e-5) over the last N epochs; also on resume (default 0)")
     p.add_argument("--seed", type=int, default=0, help="seed of init and batch order (default 0)")
     p.add_argument(
         "--label", choices=("grf_insole", "grf"), default="grf_insole", help="target field (default grf_insole)"

@@ -55,6 +55,10 @@ class GRFTrainConfig:
     steps_per_epoch: int | None = None
     """Batches per epoch; None = one pass over the training windows."""
     grad_clip_norm: float | None = 10.0
+    lr_decay_epochs: int = 0
+    """The last this-many epochs anneal the learning rate from ``lr`` to ``lr_min`` (half cosine); 0: constant, as
+    the paper. May be raised when resuming a constant-rate run (anneals its tail)."""
+    lr_min: float = 1e-5
     select_by: str = "loss"
     """Best-checkpoint criterion on the validation set: "loss" (paper) or "grf_rmse"."""
     damping_fraction: float = 0.1
@@ -80,6 +84,12 @@ class GRFTrainConfig:
             raise ValueError(f"GRFTrainConfig.steps_per_epoch: must be >= 1 or None, got {self.steps_per_epoch}")
         if self.grad_clip_norm is not None and not self.grad_clip_norm > 0:
             raise ValueError(f"GRFTrainConfig.grad_clip_norm: must be > 0 or None, got {self.grad_clip_norm}")
+        if not (isinstance(self.lr_decay_epochs, int) and 0 <= self.lr_decay_epochs <= self.epochs):
+            raise ValueError(
+                f"GRFTrainConfig.lr_decay_epochs: must be an int in [0, epochs], got {self.lr_decay_epochs!r}"
+            )
+        if not 0 < self.lr_min <= self.lr:
+            raise ValueError(f"GRFTrainConfig.lr_min: must be in (0, lr], got {self.lr_min}")
         if self.select_by not in SELECT_BY:
             raise ValueError(f"GRFTrainConfig.select_by: must be one of {SELECT_BY}, got {self.select_by!r}")
         if not self.damping_fraction > 0:
@@ -204,7 +214,17 @@ def _mass_prior(train_set: WindowSet, config: GRFTrainConfig, device, log) -> tu
 
 
 def _comparable(d: dict) -> dict:
-    return {k: v for k, v in d.items() if k not in ("epochs", "device")}
+    """The config fields a resumed run must share with the run it continues (not its length, device or schedule)."""
+    return {k: v for k, v in d.items() if k not in ("epochs", "device", "lr_decay_epochs", "lr_min")}
+
+
+def learning_rate(config: GRFTrainConfig, epoch: int) -> float:
+    """Adam's rate in ``epoch`` (0-based): ``lr``, then a half-cosine to ``lr_min`` over the last lr_decay_epochs."""
+    start = config.epochs - config.lr_decay_epochs
+    if config.lr_decay_epochs == 0 or epoch < start:
+        return config.lr
+    t = (epoch - start + 1) / config.lr_decay_epochs
+    return config.lr_min + (config.lr - config.lr_min) * 0.5 * (1.0 + math.cos(math.pi * t))
 
 
 def train_grf(
@@ -274,6 +294,9 @@ def train_grf(
     steps = config.steps_per_epoch or math.ceil(len(train_set) / config.batch_size)
     for epoch in range(start_epoch, config.epochs):
         t0 = time.perf_counter()
+        lr = learning_rate(config, epoch)
+        for group in optimizer.param_groups:
+            group["lr"] = lr
         model.train()
         order = torch.randperm(len(train_set), generator=generator)
         sums: dict[str, float] = {}
@@ -297,7 +320,7 @@ def train_grf(
                 sums[key] = sums.get(key, 0.0) + float(value.detach())
         train_terms = {k: v / steps for k, v in sums.items()}
         val = evaluate_loss(model, val_set, stats, config)
-        record = {"epoch": epoch, "train": train_terms, "val": val, "seconds": time.perf_counter() - t0}
+        record = {"epoch": epoch, "lr": lr, "train": train_terms, "val": val, "seconds": time.perf_counter() - t0}
         history.append(record)
         criterion = val[config.select_by]
         if criterion < best_val:

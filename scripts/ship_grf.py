@@ -1,0 +1,84 @@
+"""Ship a trained GRF PINN run into the package: ``best.pt`` plus a JSON with its config, data, held-out metrics
+(from ``quietwalk eval-grf ... --mass-check --json``), the metrics against the true GRF, git revision and history.
+
+    python scripts/ship_grf.py RUN_DIR EVAL_JSON --name grf_pinn_c1_tau --trained-on "TEXT" [--truth-json F]
+
+Writes atomically (the JSON last, so a half-shipped model is never described as complete).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shutil
+import subprocess
+from pathlib import Path
+
+import torch
+
+from quietwalk_warp.io import atomic_write_json
+
+MODELS = Path(__file__).resolve().parents[1] / "quietwalk_warp" / "models"
+DATA = {
+    "files": {
+        "grf_sim_v1.h5": "scripted stand-and-sway (weight shifts, squats, arm swings), 796 sessions, 82,278 steps: "
+        "`quietwalk collect data/grf_sim_v1.h5 --num-envs 12 --seconds 40 --footwear barefoot sneaker high_heel "
+        "--surface concrete wood carpet --test-footwear skate_shoe barefoot --test-surface yoga_mat wood "
+        "--test-worlds 2 --seed 3`",
+        "grf_walk_v1.h5": "the 553-iteration D1 walking policy tracking held forward / lateral / backward / turn / "
+        "mixed commands, 149 sessions, 104,702 steps: `quietwalk collect data/grf_walk_v1.h5 --policy "
+        "quietwalk_warp/models/d1_policy.pt --num-envs 12 --seconds 30 --footwear barefoot sneaker high_heel "
+        "--surface concrete wood carpet --test-footwear skate_shoe barefoot --test-surface yoga_mat wood "
+        "--test-worlds 2 --seed 3`",
+    },
+    "committed": False,
+    "rate_hz": 50,
+    "labels": "grf_insole: 8-cell insole simulation of the true per-foot vertical GRF (mean over the 10 substeps)",
+    "train_val": "sessions split 80/20 by whole session; training pairings (barefoot, concrete), (sneaker, wood), "
+    "(high_heel, carpet)",
+    "test": "held-out sessions (other seeds) with pairings absent from training: (skate_shoe, yoga_mat), "
+    "(barefoot, wood)",
+}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("run")
+    ap.add_argument("eval_json")
+    ap.add_argument("--name", required=True, help="file stem under quietwalk_warp/models, e.g. grf_pinn_c1_tau")
+    ap.add_argument("--trained-on", required=True)
+    ap.add_argument("--truth-json", default=None, help="eval-grf --target grf --json output (metrics vs truth)")
+    args = ap.parse_args()
+    run = Path(args.run)
+    ev = json.loads(Path(args.eval_json).read_text())
+    metrics = ev[next(iter(ev))]
+    ck = torch.load(run / "best.pt", map_location="cpu", weights_only=False)
+    hist = json.loads((run / "history.json").read_text())
+    weights = ck["config"]["loss"]["weights"]
+    inputs = "proprioception + joint torques" if ck["config"]["model"].get("torque_input") else "proprioception"
+    meta = {
+        "model": f"GRF PINN, configuration C1 (full loss"
+        + (f" + rigid-body mass prior, weight {weights['mass']}" if weights.get("mass") else "")
+        + f"), inputs: {inputs}",
+        "file": f"{args.name}.pt",
+        "git_revision_at_shipping": subprocess.check_output(["git", "rev-parse", "HEAD"], text=True).strip(),
+        "train_config": ck["config"],
+        "trained_on": args.trained_on,
+        "data": DATA,
+        "metrics_test": metrics,
+        "best_epoch": ck["epoch"] + 1,
+        "best_val_loss": ck["val"]["loss"],
+        "history_tail": hist[-3:],
+    }
+    if args.truth_json:
+        truth = json.loads(Path(args.truth_json).read_text())
+        meta["metrics_test_vs_true_grf"] = truth[next(iter(truth))]["overall"]
+    new = MODELS / f"{args.name}.pt.new"
+    shutil.copyfile(run / "best.pt", new)
+    new.replace(MODELS / f"{args.name}.pt")
+    atomic_write_json(MODELS / f"{args.name}.json", meta)
+    print("shipped", run, "->", MODELS / f"{args.name}.pt")
+
+
+if __name__ == "__main__":
+    main()
