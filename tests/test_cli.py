@@ -34,6 +34,14 @@ def test_demo_end_to_end(tmp_path, capsys):
     assert "per-foot" not in capsys.readouterr().err
 
 
+def test_demo_with_the_torque_aware_grf_model(tmp_path):
+    out = tmp_path / "demo"
+    assert main(["demo", "--num-envs", "2", "--seconds", "0.2", "--grf-model", "c1_tau", "--no-html",
+                 "--out", str(out)]) == 0  # fmt: skip
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["grf_predictor"]["model"] == "grf_pinn_c1_tau.pt"
+
+
 def test_bench_cpu_end_to_end(tmp_path, capsys):
     path = tmp_path / "bench.json"
     assert main(["bench", "--device", "cpu", "--num-envs", "2", "--seconds", "0.3", "--json", str(path),

@@ -25,3 +25,13 @@ def test_grf_pinn_loads_and_predicts_forces():
     assert forces.shape == (3, 2) and torch.isfinite(forces).all() and (forces >= 0).all()
     meta = json.loads((MODELS / "grf_pinn_c1.json").read_text())
     assert meta["git_revision_at_training"] and meta["metrics_test"] and meta["data"]
+
+
+def test_torque_aware_grf_pinn_reads_torques_too():
+    predictor = GRFPredictor.from_checkpoint(MODELS / "grf_pinn_c1_tau.pt", "cpu")
+    assert predictor.num_features == 93 + 29  # proprioception + joint torques per frame
+    forces = predictor(torch.zeros(3, 6, predictor.num_features))
+    assert forces.shape == (3, 2) and torch.isfinite(forces).all() and (forces >= 0).all()
+    meta = json.loads((MODELS / "grf_pinn_c1_tau.json").read_text())
+    assert meta["train_config"]["model"]["torque_input"] and meta["metrics_test"]["overall"]
+    assert meta["metrics_test_vs_true_grf"] and meta["git_revision_at_shipping"]
