@@ -95,6 +95,11 @@ def test_resume_continues_identically(dataset_path, tmp_path):
     assert resumed.history[-1]["train"]["loss"] == pytest.approx(full.history[-1]["train"]["loss"], rel=1e-5)
     with pytest.raises(ValueError, match="different config"):
         train_grf(dataset_path, tmp_path / "part", _config(epochs=3, steps_per_epoch=3, lr=5e-4), log=None)
+    # a run saved before a config field existed (here: model.torque_input) resumes with that field's default
+    last = torch.load(tmp_path / "part" / "last.pt", weights_only=False)
+    del last["config"]["model"]["torque_input"]
+    torch.save(last, tmp_path / "part" / "last.pt")
+    assert len(train_grf(dataset_path, tmp_path / "part", _config(epochs=4, steps_per_epoch=3), log=None).history) == 4
 
 
 def test_learning_rate_anneals_over_the_last_epochs(dataset_path, tmp_path):

@@ -214,7 +214,9 @@ def _mass_prior(train_set: WindowSet, config: GRFTrainConfig, device, log) -> tu
 
 
 def _comparable(d: dict) -> dict:
-    """The config fields a resumed run must share with the run it continues (not its length, device or schedule)."""
+    """The config fields a resumed run must share with the run it continues (not its length, device or schedule).
+    Read through ``GRFTrainConfig`` first, so a run saved before a field existed compares with that field's default."""
+    d = GRFTrainConfig.from_dict(d).to_dict()
     return {k: v for k, v in d.items() if k not in ("epochs", "device", "lr_decay_epochs", "lr_min")}
 
 
