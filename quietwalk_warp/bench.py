@@ -131,13 +131,12 @@ def bench_env(device: str, num_envs: int, seconds: float = 3.0, env_overrides: d
 def bench_predictor(device: str, num_envs: int, seconds: float = 3.0, model_path=None, compile: bool = False) -> dict:
     """The frozen GRF predictor (shipped C1 unless ``model_path``) on a (num_envs, H, F) history: ms per call
     (CUDA graph on GPUs, eager on the CPU), as the env's impact reward calls it once per policy step."""
-    import importlib.resources
-
     import torch
 
     from .grf.predictor import GRFPredictor
+    from .models import grf_model_path
 
-    path = model_path or importlib.resources.files("quietwalk_warp.models") / "grf_pinn_c1.pt"
+    path = grf_model_path(model_path)
     predictor = GRFPredictor.from_checkpoint(path, device, compile=compile)
     gen = torch.Generator().manual_seed(0)
     history = (0.3 * torch.randn(num_envs, predictor.history, predictor.num_features, generator=gen)).to(device)
@@ -150,7 +149,7 @@ def bench_predictor(device: str, num_envs: int, seconds: float = 3.0, model_path
 
 
 def run_bench(device: str, num_envs: list[int], seconds: float = 3.0, what: str = "env",
-              env_overrides: dict | None = None, grf_compile: bool = False) -> dict:
+              env_overrides: dict | None = None, grf_compile: bool = False, grf_model: str | None = None) -> dict:
     """Env (raw Newton vs env step), kernel and/or GRF-predictor timings (``what``: env, kernels, grf, all; with
     ``all`` the kernels and the predictor also get their share of one env step); ``env_overrides`` are G1EnvConfig
     fields (e.g. solver iterations) applied to both the raw and the env stepping."""
@@ -175,7 +174,7 @@ def run_bench(device: str, num_envs: list[int], seconds: float = 3.0, what: str 
         steps = {r["num_envs"]: r["env_step_ms"] for r in out["results"]}
         out["grf_predictor"] = []
         for n in num_envs:
-            row = bench_predictor(device, n, seconds, compile=grf_compile)
+            row = bench_predictor(device, n, seconds, model_path=grf_model, compile=grf_compile)
             if n in steps:  # the predictor's cost relative to one env step at the same world count
                 row["share_of_env_step"] = round(row["predict_ms"] / steps[n], 4)
             out["grf_predictor"].append(row)
@@ -213,7 +212,7 @@ def main(args) -> int:
                                    "solver_ls_iterations": getattr(args, "ls_iterations", None)}.items() if v is not None}
     overrides.update(parse_env_set(getattr(args, "env_set", None) or []))
     result = run_bench(args.device, counts, args.seconds, args.what, overrides,
-                       grf_compile=bool(getattr(args, "grf_compile", False)))
+                       grf_compile=bool(getattr(args, "grf_compile", False)), grf_model=getattr(args, "grf_model", None))
     text = json.dumps(result, indent=2, default=lambda o: float(o) if isinstance(o, np.floating) else str(o))
     print(text)
     if args.json:

@@ -46,6 +46,7 @@ def _add_bench(sub) -> None:
                    "grf_every_substep=false (repeatable; VALUE is read as JSON, else as a string)")
     p.add_argument("--grf-compile", action="store_true",
                    help="bench grf: torch.compile the predictor's forward before the CUDA-graph capture")
+    p.add_argument("--grf-model", default=None, help="bench grf: checkpoint, or shipped c1 (default) / c1_tau")
 
     def run(args):
         from . import bench

@@ -15,17 +15,7 @@ import torch
 
 from .io import atomic_write_json, atomic_write
 
-MODELS = Path(__file__).resolve().parent / "models"
-SHIPPED_GRF_MODELS = {"c1": "grf_pinn_c1.pt", "c1_tau": "grf_pinn_c1_tau.pt"}
-
-
-def shipped_grf_model(name_or_path: str | None) -> Path:
-    """A GRF checkpoint path: a shipped model's short name (``c1`` = default, ``c1_tau`` = torque-aware) or a file."""
-    if not name_or_path:
-        return MODELS / SHIPPED_GRF_MODELS["c1"]
-    if name_or_path in SHIPPED_GRF_MODELS:
-        return MODELS / SHIPPED_GRF_MODELS[name_or_path]
-    return Path(name_or_path)
+from .models import MODELS, grf_model_path
 
 
 def rollout_metrics(arrays: dict, dt: float, total_mass: float) -> dict:
@@ -105,7 +95,7 @@ def main(args) -> int:
     else:
         cfg = g1_stand(num_envs=args.num_envs, device=args.device, seed=args.seed)
         mode = "scripted weight shifts and squats (no walking policy shipped yet)"
-    grf_provider, grf_path = None, shipped_grf_model(args.grf_model)
+    grf_provider, grf_path = None, grf_model_path(args.grf_model)
     if args.grf_model or grf_path.is_file():
         from .grf.predictor import GRFPredictor
 

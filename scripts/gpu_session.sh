@@ -74,7 +74,7 @@ case "$mode" in
   grfc)
     # torch.compile (inductor + triton) compiles for a minute or two on a fresh machine: the log goes to $OUT as it
     # runs, so a cut-off call still brings back how far it got (session 4 lost a 130 s try that printed nothing)
-    timeout "${GRFC_TIMEOUT:-300}" python -m quietwalk_warp.cli bench grf --device cuda:0 --num-envs 4096 --seconds 2 \
+    timeout "${GRFC_TIMEOUT:-300}" python -m quietwalk_warp.cli bench all --device cuda:0 --num-envs 4096 --seconds 2 ${GRFC_ARGS:-} \
       --grf-compile --json "$OUT/bench_grf_compiled.json" 2>&1 | tee "$OUT/grfc_log.txt" | tail -30
     ;;
   train)

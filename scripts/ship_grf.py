@@ -61,6 +61,7 @@ def main() -> None:
         + (f" + rigid-body mass prior, weight {weights['mass']}" if weights.get("mass") else "")
         + f"), inputs: {inputs}",
         "file": f"{args.name}.pt",
+        "git_revision_at_training": ck.get("git"),  # of the epoch that wrote best.pt
         "git_revision_at_shipping": subprocess.check_output(["git", "rev-parse", "HEAD"], text=True).strip(),
         "train_config": ck["config"],
         "trained_on": args.trained_on,
@@ -73,6 +74,12 @@ def main() -> None:
     if args.truth_json:
         truth = json.loads(Path(args.truth_json).read_text())
         meta["metrics_test_vs_true_grf"] = truth[next(iter(truth))]["overall"]
+    old_meta = MODELS / f"{args.name}.json"
+    if old_meta.is_file():  # keep what the model it replaces measured, for comparison
+        prev = json.loads(old_meta.read_text())
+        meta["previous_shipped"] = {"trained_on": prev.get("trained_on"),
+                                    "metrics_test_overall": prev.get("metrics_test", {}).get("overall"),
+                                    "mass_matrix": prev.get("metrics_test", {}).get("mass_matrix")}  # fmt: skip
     new = MODELS / f"{args.name}.pt.new"
     shutil.copyfile(run / "best.pt", new)
     new.replace(MODELS / f"{args.name}.pt")

@@ -1,0 +1,18 @@
+"""The trained artifacts shipped with the package (D1 policy, GRF PINNs), each with a JSON of its provenance."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+MODELS = Path(__file__).resolve().parent
+SHIPPED_GRF_MODELS = {"c1": "grf_pinn_c1.pt", "c1_tau": "grf_pinn_c1_tau.pt"}
+"""Short names of the shipped GRF PINNs: c1 (the paper's inputs; the default) and c1_tau (also reads joint torques)."""
+
+
+def grf_model_path(name_or_path: str | None) -> Path:
+    """A GRF checkpoint path from a shipped model's short name (None: ``c1``) or a file path."""
+    if not name_or_path:
+        return MODELS / SHIPPED_GRF_MODELS["c1"]
+    if name_or_path in SHIPPED_GRF_MODELS:
+        return MODELS / SHIPPED_GRF_MODELS[name_or_path]
+    return Path(name_or_path)
