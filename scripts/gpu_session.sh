@@ -60,13 +60,15 @@ case "$mode" in
     ;;
   grf)
     # GRF PINN training on the GPU (resumable; run again to continue). The datasets travel in carries of < 64 MiB:
-    # .gpu/w (grf_walk_v1.h5 + the loss config), .gpu/sa and .gpu/sb (grf_sim_v1.h5 split with `split -b 31m`),
-    # each copied to /tmp/data by its own call first.
+    # .gpu/w (grf_walk_v1.h5 + the loss configs), .gpu/sa and .gpu/sb (grf_sim_v1.h5 split with `split -b 31m`),
+    # optionally .gpu/w2 (grf_walk_v2.h5), each copied to /tmp/data by its own call first.
     # GRF_NAME=grf_tau GRF_CONFIG=/tmp/data/mass_prior_tau.json: the torque-aware variant, beside the default one
     secs=${2:-540}
     name=${GRF_NAME:-grf}
     [ -f /tmp/data/grf_sim_v1.h5 ] || { cat /tmp/data/sim.part* > /tmp/data/sim.tmp && mv /tmp/data/sim.tmp /tmp/data/grf_sim_v1.h5; }
-    timeout "$secs" python -m quietwalk_warp.cli train-grf /tmp/data/grf_sim_v1.h5 /tmp/data/grf_walk_v1.h5 \
+    # grf_walk_v2.h5 (walking of the 1,202-iteration D1; carry .gpu/w2) joins when present
+    walk2=$([ -f /tmp/data/grf_walk_v2.h5 ] && echo /tmp/data/grf_walk_v2.h5)
+    timeout "$secs" python -m quietwalk_warp.cli train-grf /tmp/data/grf_sim_v1.h5 /tmp/data/grf_walk_v1.h5 $walk2 \
       --out "/tmp/qw/$name" --epochs 200 --batch-size 1024 --steps-per-epoch 100 --lr-decay-epochs ${GRF_DECAY:-50} \
       --config "${GRF_CONFIG:-/tmp/data/mass_prior.json}" --device cuda:0 2>&1 | grep -v "^Module" | tail -30
     mkdir -p "$OUT/$name" && cp /tmp/qw/$name/*.json /tmp/qw/$name/best.pt /tmp/qw/$name/last.pt "$OUT/$name/" 2>/dev/null
