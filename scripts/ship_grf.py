@@ -30,6 +30,10 @@ DATA = {
         "quietwalk_warp/models/d1_policy.pt --num-envs 12 --seconds 30 --footwear barefoot sneaker high_heel "
         "--surface concrete wood carpet --test-footwear skate_shoe barefoot --test-surface yoga_mat wood "
         "--test-worlds 2 --seed 3`",
+        "grf_walk_v2.h5": "the 1,202-iteration D1 walking policy, the same modes, 150 sessions, 104,689 steps: "
+        "`quietwalk collect data/grf_walk_v2.h5 --policy quietwalk_warp/models/d1_policy.pt --num-envs 12 "
+        "--seconds 30 --footwear barefoot sneaker high_heel --surface concrete wood carpet --test-footwear "
+        "skate_shoe barefoot --test-surface yoga_mat wood --test-worlds 2 --seed 4` (only in runs trained on it)",
     },
     "committed": False,
     "rate_hz": 50,
@@ -48,6 +52,7 @@ def main() -> None:
     ap.add_argument("--name", required=True, help="file stem under quietwalk_warp/models, e.g. grf_pinn_c1_tau")
     ap.add_argument("--trained-on", required=True)
     ap.add_argument("--truth-json", default=None, help="eval-grf --target grf --json output (metrics vs truth)")
+    ap.add_argument("--extra", default=None, help="JSON file of further keys for the model's JSON (e.g. comparisons)")
     args = ap.parse_args()
     run = Path(args.run)
     ev = json.loads(Path(args.eval_json).read_text())
@@ -74,6 +79,8 @@ def main() -> None:
     if args.truth_json:
         truth = json.loads(Path(args.truth_json).read_text())
         meta["metrics_test_vs_true_grf"] = truth[next(iter(truth))]["overall"]
+    if args.extra:
+        meta.update(json.loads(Path(args.extra).read_text()))
     old_meta = MODELS / f"{args.name}.json"
     if old_meta.is_file():  # keep what the model it replaces measured, for comparison
         prev = json.loads(old_meta.read_text())

@@ -35,3 +35,14 @@ def test_torque_aware_grf_pinn_reads_torques_too():
     meta = json.loads((MODELS / "grf_pinn_c1_tau.json").read_text())
     assert meta["train_config"]["model"]["torque_input"] and meta["metrics_test"]["overall"]
     assert meta["metrics_test_vs_true_grf"] and meta["git_revision_at_shipping"]
+
+
+def test_shipped_grf_pinn_follows_the_shipped_policys_gait(tmp_path):
+    """The demo's pairing: the shipped PINN must predict the shipped D1's walking GRF (a PINN trained only on an older
+    policy's gait once fell to R^2 0.3 here while its held-out test numbers stayed good)."""
+    from quietwalk_warp.cli import main
+
+    out = tmp_path / "demo"
+    assert main(["demo", "--num-envs", "4", "--seconds", "4", "--no-html", "--out", str(out)]) == 0
+    pred = json.loads((out / "metrics.json").read_text())["grf_predictor"]
+    assert pred["left"]["r2"] > 0.85 and pred["right"]["r2"] > 0.85, pred
