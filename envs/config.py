@@ -48,7 +48,8 @@ class RewardConfig:
             "lin_vel_z": -2.0,
             "ang_vel_xy": -0.05,
             "joint_deviation": -0.5,  # waist and arms
-            "hip_deviation": -0.1,  # hip roll/yaw (Isaac Lab G1: -0.1); -0.5 with the arms in D1's first 1,200 iterations
+            # hip roll/yaw (Isaac Lab G1: -0.1); -0.5 within joint_deviation in D1's first 1,200 iterations
+            "hip_deviation": -0.1,
             "energy": -2e-4,
             "action_rate": -0.01,
             "joint_acc": -1e-7,

@@ -212,7 +212,8 @@ def main(args) -> int:
                                    "solver_ls_iterations": getattr(args, "ls_iterations", None)}.items() if v is not None}
     overrides.update(parse_env_set(getattr(args, "env_set", None) or []))
     result = run_bench(args.device, counts, args.seconds, args.what, overrides,
-                       grf_compile=bool(getattr(args, "grf_compile", False)), grf_model=getattr(args, "grf_model", None))
+                       grf_compile=bool(getattr(args, "grf_compile", False)),
+                       grf_model=getattr(args, "grf_model", None))
     text = json.dumps(result, indent=2, default=lambda o: float(o) if isinstance(o, np.floating) else str(o))
     print(text)
     if args.json:

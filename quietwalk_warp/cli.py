@@ -16,7 +16,8 @@ def _add_demo(sub) -> None:
     p.add_argument("--command", type=float, nargs=3, default=(1.0, 0.0, 0.0), metavar=("VX", "VY", "WZ"),
                    help="velocity command for the policy (default 1.0 0 0)")  # fmt: skip
     p.add_argument("--grf-model", default=None,
-                   help="GRF PINN checkpoint, or a shipped one: c1 (default; the paper's inputs) or c1_tau (torque-aware)")
+                   help="GRF PINN checkpoint, or a shipped one: c1 (default; the paper's inputs) or c1_tau "
+                   "(torque-aware)")
     p.add_argument("--no-html", action="store_true", help="skip the meshcat HTML recording")
     from .viz.commands import add_viewer_arguments
 

@@ -49,7 +49,8 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         paths = export_checkpoint(args.checkpoint, tmp)
         meta = json.loads(Path(paths["layout"]).read_text())
-        meta["model"] = f"D1 baseline walking policy (no impact term), PPO (rsl-rl 5.5.1), preset {ck['train_config']['task']}"
+        task = ck["train_config"]["task"]
+        meta["model"] = f"D1 baseline walking policy (no impact term), PPO (rsl-rl 5.5.1), preset {task}"
         meta["trained_on"] = args.trained_on
         meta["training_history"] = ck["history"]
         meta["git_at_shipping"] = subprocess.check_output(["git", "rev-parse", "HEAD"], text=True).strip()

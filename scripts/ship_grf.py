@@ -16,7 +16,7 @@ from pathlib import Path
 
 import torch
 
-from quietwalk_warp.io import atomic_write_json
+from quietwalk_warp.io import atomic_write, atomic_write_json
 
 MODELS = Path(__file__).resolve().parents[1] / "quietwalk_warp" / "models"
 DATA = {
@@ -87,9 +87,7 @@ def main() -> None:
         meta["previous_shipped"] = {"trained_on": prev.get("trained_on"),
                                     "metrics_test_overall": prev.get("metrics_test", {}).get("overall"),
                                     "mass_matrix": prev.get("metrics_test", {}).get("mass_matrix")}  # fmt: skip
-    new = MODELS / f"{args.name}.pt.new"
-    shutil.copyfile(run / "best.pt", new)
-    new.replace(MODELS / f"{args.name}.pt")
+    atomic_write(MODELS / f"{args.name}.pt", lambda tmp: shutil.copyfile(run / "best.pt", tmp))
     atomic_write_json(MODELS / f"{args.name}.json", meta)
     print("shipped", run, "->", MODELS / f"{args.name}.pt")
 

@@ -91,7 +91,8 @@ def test_play_suite_judges_each_command(trained, tmp_path):
     assert judge_command("forward_1.2", good)["pass"]
     assert not judge_command("forward_1.2", {**good, "lin_vel_tracking_error_m_s": 0.15})["pass"]  # 0.1 m/s target
     assert judge_command("forward_1.0", {**good, "command": [1.0, 0, 0], "lin_vel_tracking_error_m_s": 0.15})["pass"]
-    assert not judge_command("backward_0.5", {**good, "command": [-0.5, 0, 0], "achieved_velocity": [0.1, 0, 0]})["pass"]
+    backward_but_forward = {**good, "command": [-0.5, 0, 0], "achieved_velocity": [0.1, 0, 0]}
+    assert not judge_command("backward_0.5", backward_but_forward)["pass"]
     assert not judge_command("forward_1.0", {**good, "fall_rate": 0.05})["pass"]
     with pytest.raises(ValueError, match="unknown commands"):
         play_suite(run / "after2.pt", names=["moonwalk"])

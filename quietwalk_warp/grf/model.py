@@ -253,7 +253,8 @@ class GRFPINN(nn.Module):
             create_graph: keep second-order graphs of G and C qd (default ``torch.is_grad_enabled()``).
         """
         if features.ndim != 3 or features.shape[-1] != self.num_features:
-            raise ValueError(f"GRFPINN: features must be (B, H, {self.num_features}) ({', '.join(self.config.feature_fields)}), "
+            fields = ", ".join(self.config.feature_fields)
+            raise ValueError(f"GRFPINN: features must be (B, H, {self.num_features}) ({fields}), "
                              f"got {tuple(features.shape)}")
         if create_graph is None:
             create_graph = torch.is_grad_enabled()

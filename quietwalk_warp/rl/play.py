@@ -155,9 +155,9 @@ def judge_command(name: str, m: dict) -> dict:
     moving = np.abs(cmd) > 0
     ok_speed = bool(np.all(np.sign(got[moving]) == np.sign(cmd[moving]))
                     and np.all(np.abs(got[moving]) >= 0.5 * np.abs(cmd[moving])))  # fmt: skip
-    return {"lin_ok": bool(ok_lin), "yaw_ok": bool(ok_yaw), "speed_ok": ok_speed,
-            "falls_ok": m["fall_rate"] < MAX_FALL_RATE, "pass": bool(ok_lin and ok_yaw and ok_speed
-                                                                       and m["fall_rate"] < MAX_FALL_RATE)}  # fmt: skip
+    ok_falls = m["fall_rate"] < MAX_FALL_RATE
+    return {"lin_ok": bool(ok_lin), "yaw_ok": bool(ok_yaw), "speed_ok": ok_speed, "falls_ok": ok_falls,
+            "pass": bool(ok_lin and ok_yaw and ok_speed and ok_falls)}
 
 
 def play_suite(path, *, names=None, json_path: str | None = None, **kwargs) -> dict:
