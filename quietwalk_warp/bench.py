@@ -63,6 +63,25 @@ def _time_interleaved(fns: dict, device: str, seconds: float, block: int = 10) -
     return {k: float(np.median(v)) for k, v in samples.items()}
 
 
+def raw_standing_state(sim, num_envs: int, device: str) -> dict:
+    """Fresh state buffers for the raw-Newton baseline: every world at the builder's standing pose (default joint
+    pose, pelvis at its standing height, at rest), and PD targets holding the default pose (N, 29).
+
+    The env's own state is not copied: after its reset the worlds carry random joint offsets and the env's last
+    targets, and held still from there some of them fall (session 3-5 baselines did: 216 k steps/s on an H100 with
+    fallen worlds in the batch; ``tests/test_cli.py`` checks that the raw worlds now stay up)."""
+    import newton
+    import warp as wp
+
+    from .envs.g1_model import DEFAULT_POSE
+
+    raw = {"s0": sim.model.state(), "s1": sim.model.state(), "control": sim.model.control()}
+    with wp.ScopedDevice(device):
+        newton.eval_fk(sim.model, sim.model.joint_q, sim.model.joint_qd, raw["s0"])
+        raw["hold"] = wp.array(np.tile(DEFAULT_POSE, (num_envs, 1)), dtype=float)
+    return raw
+
+
 def bench_env(device: str, num_envs: int, seconds: float = 3.0, env_overrides: dict | None = None) -> dict:
     """Raw Newton stepping vs the full env step, timed interleaved.
 
@@ -82,11 +101,9 @@ def bench_env(device: str, num_envs: int, seconds: float = 3.0, env_overrides: d
     env = G1Env(cfg)
     build_s = time.perf_counter() - t0
     sim = env.sim
-    raw = {"s0": sim.model.state(), "s1": sim.model.state(), "control": sim.model.control()}
+    raw = raw_standing_state(sim, num_envs, device)
+    hold = raw["hold"]
     with wp.ScopedDevice(device):
-        for name in ("joint_q", "joint_qd", "body_q", "body_qd"):
-            wp.copy(getattr(raw["s0"], name), getattr(sim.state_0, name))
-        hold = wp.clone(sim.q_des)
         torque = wp.zeros_like(sim.torque)
 
     def raw_substeps():
@@ -123,6 +140,8 @@ def bench_env(device: str, num_envs: int, seconds: float = 3.0, env_overrides: d
         "env_holding_steps_per_s": round(num_envs / hold_s["env"], 1),
         "env_holding_over_raw": round(hold_s["raw"] / hold_s["env"], 3),
         "env_step_ms": round(env_s * 1e3, 3),
+        # the raw worlds after all the timed steps: standing (pelvis ~0.75 m) means the baseline is what it claims
+        "raw_pelvis_height_min_m": round(float(raw["s0"].joint_q.numpy().reshape(num_envs, -1)[:, 2].min()), 3),
         "physics_substeps": cfg.decimation,
         "captured": cfg.use_graph,
     }

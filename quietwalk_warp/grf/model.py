@@ -212,6 +212,7 @@ class GRFPINN(nn.Module):
             torch.cat([feature_mean[q], feature_mean[g]]), torch.cat([kan_std[q], kan_std[g]])
         )
 
+    @torch.compiler.disable  # Warp kernels (and their lazily built numpy -> wp.array tables) stay out of dynamo
     def contact_jacobian(self, q: torch.Tensor, gravity: torch.Tensor) -> torch.Tensor:
         """J_n (B, 2, 29) [m/rad] from q (B, 29) and projected gravity (B, 3); float32, no gradient."""
         device = str(q.device) if q.device.type == "cpu" else f"cuda:{q.device.index or 0}"
@@ -274,13 +275,19 @@ class GRFPINN(nn.Module):
         g_force = self.potential(q, gravity, create_graph=create_graph)
         tau_c = m_qdd + c_qd + g_force - tau_eff.reshape(B * Hp, NUM_JOINTS)
         jacobian = self.contact_jacobian(q, gravity)
-        from quietwalk_warp.kernels.dls import dls_project
-
         beta = self.config.train_smooth_beta if smooth else None
-        force = dls_project(jacobian, tau_c.contiguous(), self.dls_damping, smooth_beta=beta)
+        force = _dls_project(jacobian, tau_c.contiguous(), self.dls_damping, beta)
         return GRFOutput(
             force=force.reshape(B, Hp, 2),
             tau_c=tau_c.reshape(B, Hp, NUM_JOINTS),
             jacobian=jacobian.reshape(B, Hp, 2, NUM_JOINTS),
             tau_eff=tau_eff.reshape(B, Hp, NUM_JOINTS),
         )
+
+
+@torch.compiler.disable  # a Warp kernel launch: a graph break under torch.compile (the CUDA graph still captures it)
+def _dls_project(jacobian: torch.Tensor, tau_c: torch.Tensor, damping: float, smooth_beta: float | None) -> torch.Tensor:
+    """The Warp DLS projection f = max((J J^T + lambda^2 I)^-1 J tau_c, 0) (B, 2) [N] (kernels.dls)."""
+    from quietwalk_warp.kernels.dls import dls_project
+
+    return dls_project(jacobian, tau_c, damping, smooth_beta=smooth_beta)
