@@ -334,3 +334,29 @@ def test_torque_aware_model_trains_and_plugs_into_the_env(dataset_path, tmp_path
     assert not torch.equal(first, second)
     with pytest.raises(ValueError, match="122"):
         predictor.predict(torch.zeros(3, 6, 93))
+
+
+def test_warm_start_continues_from_the_trained_weights(dataset_path, trained, tmp_path):
+    """init: the first epoch of a warm start is already as good as the trained model (a fresh start's is not), the
+    init path is recorded, and a checkpoint of another architecture is refused by field name."""
+    out, result = trained
+    warm = train_grf(dataset_path, tmp_path / "warm", _config(epochs=1), init=out / "best.pt", log=None)
+    cold = train_grf(dataset_path, tmp_path / "cold", _config(epochs=1), log=None)
+    trained_val = min(h["val"]["loss"] for h in result.history)
+    assert warm.history[0]["val"]["loss"] < 1.5 * trained_val
+    assert warm.history[0]["val"]["loss"] < 0.7 * cold.history[0]["val"]["loss"]
+    saved = torch.load(tmp_path / "warm" / "best.pt", weights_only=False)
+    assert saved["init_from"].endswith("best.pt")
+    other = _config(epochs=1)
+    other.model = GRFModelConfig(**{**TINY_MODEL, "sequence_hidden": 16})
+    with pytest.raises(ValueError, match="sequence_hidden"):
+        train_grf(dataset_path, tmp_path / "other", other, init=out / "best.pt", log=None)
+
+
+def test_cli_init_errors_name_the_problem(dataset_path, tmp_path, capsys):
+    from quietwalk_warp.cli import main
+
+    assert main(["train-grf", str(dataset_path), "--out", str(tmp_path / "r"), "--init", str(tmp_path / "nope.pt")]) == 2
+    assert "--init: no GRF checkpoint" in capsys.readouterr().err
+    assert main(["train-grf", str(dataset_path), "--out", str(tmp_path / "r"), "--ablation", "--init", "c1"]) == 2
+    assert "not with --ablation" in capsys.readouterr().err

@@ -30,10 +30,19 @@ def _train(args: argparse.Namespace) -> int:
     dataset = load_datasets(args.data)
     out = Path(args.out)
     if args.ablation:
+        if args.init:
+            raise ValueError("--init warm-starts one model; not with --ablation")
         results = train_ablation(dataset, out, config, resume=not args.no_resume)
         checkpoints = {name: r.best_checkpoint for name, r in results.items()}
     else:
-        result = train_grf(dataset, out, config, resume=not args.no_resume)
+        init = None
+        if args.init:
+            from quietwalk_warp.models import grf_model_path
+
+            init = grf_model_path(args.init)
+            if not (init.is_file() or (init / "best.pt").is_file()):
+                raise FileNotFoundError(f"--init: no GRF checkpoint at {init}")
+        result = train_grf(dataset, out, config, resume=not args.no_resume, init=init)
         checkpoints = {"C1": result.best_checkpoint}
         print(
             f"best epoch {result.best_epoch + 1}: val {config.select_by} {result.best_val:.4f} "
@@ -135,6 +144,8 @@ def register(subparsers) -> None:
     p.add_argument("--ablation", action="store_true", help="train C1 full, C2 -grf, C3 -dyn, C4 -swing, C5 -smooth")
     p.add_argument("--device", default="cpu", help="cpu or cuda:N (default cpu)")
     p.add_argument("--no-resume", action="store_true", help="ignore an existing last.pt in --out")
+    p.add_argument("--init", help="warm start from a trained checkpoint (path, run folder, or shipped c1 / c1_tau; "
+                                  "same model config), e.g. to refresh it on a new policy's data; not with --ablation")
     p.set_defaults(func=_train)
 
     p = subparsers.add_parser(

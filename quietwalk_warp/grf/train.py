@@ -220,6 +220,21 @@ def _comparable(d: dict) -> dict:
     return {k: v for k, v in d.items() if k not in ("epochs", "device", "lr_decay_epochs", "lr_min")}
 
 
+def _warm_start(model: GRFPINN, init: str | Path, config: GRFTrainConfig, log) -> None:
+    """Load a trained checkpoint's weights, normalisation buffers and DLS damping into ``model`` (same model config)."""
+    ckpt = torch.load(Path(init) / "best.pt" if Path(init).is_dir() else init, map_location="cpu", weights_only=False)
+    if not isinstance(ckpt, dict) or ckpt.get("format") != CHECKPOINT_FORMAT:
+        raise ValueError(f"train_grf: init {init} is not a {CHECKPOINT_FORMAT} checkpoint")
+    theirs, ours = asdict(GRFTrainConfig.from_dict(ckpt["config"]).model), asdict(config.model)
+    differ = sorted(k for k in ours if ours[k] != theirs.get(k))
+    if differ:
+        raise ValueError(f"train_grf: init {init} has another model config (fields {', '.join(differ)}); "
+                         "warm start needs the same architecture")  # fmt: skip
+    model.load_state_dict(ckpt["model_state"])
+    model.dls_damping = float(ckpt["dls_damping"])
+    log(f"warm start from {init} (its epoch {ckpt.get('epoch', '?')})")
+
+
 def learning_rate(config: GRFTrainConfig, epoch: int) -> float:
     """Adam's rate in ``epoch`` (0-based): ``lr``, then a half-cosine to ``lr_min`` over the last lr_decay_epochs."""
     start = config.epochs - config.lr_decay_epochs
@@ -235,12 +250,18 @@ def train_grf(
     config: GRFTrainConfig | None = None,
     *,
     resume: bool = True,
+    init: str | Path | None = None,
     log: Callable[[str], None] | None = print,
 ) -> TrainResult:
     """Train one PINN; returns the best epoch and its validation value. Resumes from ``out_dir/last.pt`` if there.
 
+    ``init``: a trained checkpoint to start from (warm start: its weights, input normalisation and DLS damping; a
+    fresh optimiser and schedule), e.g. to refresh a critic with a new policy's walking data in a few epochs. Its
+    model config must equal ``config.model``. A resumable run in ``out_dir`` takes precedence over ``init``.
+
     Raises:
-        ValueError: empty train or validation split, or a resumable run in ``out_dir`` with a different config.
+        ValueError: empty train or validation split, a resumable run in ``out_dir`` with a different config, or an
+            ``init`` checkpoint of another model config.
     """
     config = config or GRFTrainConfig()
     log = log or (lambda _: None)
@@ -269,12 +290,15 @@ def train_grf(
         model.calibrate_damping(train_set.features, config.damping_fraction)
     else:
         model.dls_damping = config.model.dls_damping
+    if init is not None:
+        _warm_start(model, init, config, log)
     optimizer = torch.optim.Adam(model.parameters(), lr=config.lr)
     generator = torch.Generator(device="cpu").manual_seed(config.seed)
     mass_prior = _mass_prior(train_set, config, device, log) if config.loss.weights.mass > 0 else None
     extra = {
         "dataset": {"meta": dataset.meta, **{f"{k}_sessions": [s.id for s in v] for k, v in splits.items()}},
         "modes": train_set.mode_names,
+        **({"init_from": str(init)} if init is not None else {}),
     }
     history: list[dict] = []
     best_val, best_epoch, start_epoch = math.inf, -1, 0
