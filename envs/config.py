@@ -63,7 +63,9 @@ class RewardConfig:
             "impact": 1.0,
         }
     )
-    tracking_sigma: float = 0.5  # [m/s] and [rad/s]: std of the exp tracking kernels
+    # [m/s] and [rad/s]: std of the exp tracking kernels. 0.5 (mjlab / Isaac Lab G1) for D1's first 1,202 iterations,
+    # which then stayed ~0.2 m/s under forward commands (1.02 at 1.2 m/s); 0.35 from there on (1.14 at iteration 2,087)
+    tracking_sigma: float = 0.35
     upright_sigma: float = 0.3  # projected-gravity xy norm scale
     air_time_target: float = 0.4  # [s] swing time the air-time term rewards beyond
     foot_clearance_target: float = 0.1  # [m] swing sole height the foot_clearance term asks for
