@@ -152,3 +152,13 @@ def test_distributed_training_on_cpu_gloo(tmp_path):
     out = _torchrun(["--max-iterations", "1"], tmp_path)
     assert out.returncode == 0, out.stderr[-3000:]
     assert (tmp_path / "dist" / "checkpoint.pt").is_file()
+
+
+def test_train_grf_predictor_takes_shipped_names(tmp_path, capsys):
+    """--grf-predictor accepts the shipped short names as demo and bench do; a missing file is named."""
+    from quietwalk_warp.cli import main
+
+    base = ["train", "--preset", "tiny", "--num-envs", "2", "--device", "cpu", "--run-dir", str(tmp_path), "--dry-run"]
+    assert main(base + ["--grf-predictor", "c1"]) == 0
+    assert main(base + ["--grf-predictor", str(tmp_path / "missing.pt")]) == 2
+    assert "missing.pt" in capsys.readouterr().err

@@ -56,8 +56,9 @@ def _train(args) -> int:
     grf_provider = None
     if args.grf_predictor:
         from ..grf.predictor import GRFPredictor
+        from ..models import grf_model_path
 
-        predictor = GRFPredictor.from_checkpoint(args.grf_predictor, cfg.env.device,
+        predictor = GRFPredictor.from_checkpoint(grf_model_path(args.grf_predictor), cfg.env.device,
                                                  compile=bool(getattr(args, "grf_compile", False)))
         grf_provider = predictor.grf_provider()  # the env's histories in the layout the model reads
     if args.dry_run:
@@ -122,7 +123,7 @@ def register(sub) -> None:
     p.add_argument("--seed", type=int, default=None)
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override a config field, e.g. --set env.rewards.impact_alpha=1e-5 --set ppo.learning_rate=5e-4")
-    p.add_argument("--grf-predictor", default=None, help="frozen GRF PINN checkpoint feeding the impact reward")
+    p.add_argument("--grf-predictor", default=None, help="frozen GRF PINN feeding the impact reward: a checkpoint path or a shipped model (c1, c1_tau)")
     p.add_argument("--grf-compile", action="store_true",
                    help="torch.compile the GRF predictor (fewer, fused kernels; the first step compiles)")
     p.add_argument("--distributed", action="store_true", help="multi-GPU through torchrun (NCCL; gloo on cpu)")
