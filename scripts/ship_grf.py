@@ -34,6 +34,10 @@ DATA = {
         "`quietwalk collect data/grf_walk_v2.h5 --policy quietwalk_warp/models/d1_policy.pt --num-envs 12 "
         "--seconds 30 --footwear barefoot sneaker high_heel --surface concrete wood carpet --test-footwear "
         "skate_shoe barefoot --test-surface yoga_mat wood --test-worlds 2 --seed 4` (only in runs trained on it)",
+        "grf_walk_v3.h5": "the 2,087-iteration D1 walking policy, the same modes, 156 sessions, 104,688 steps: "
+        "`quietwalk collect data/grf_walk_v3.h5 --policy quietwalk_warp/models/d1_policy.pt --num-envs 12 "
+        "--seconds 30 --footwear barefoot sneaker high_heel --surface concrete wood carpet --test-footwear "
+        "skate_shoe barefoot --test-surface yoga_mat wood --test-worlds 2 --seed 5` (only in runs trained on it)",
     },
     "committed": False,
     "rate_hz": 50,
@@ -70,6 +74,7 @@ def main() -> None:
         "git_revision_at_shipping": subprocess.check_output(["git", "rev-parse", "HEAD"], text=True).strip(),
         "train_config": ck["config"],
         "trained_on": args.trained_on,
+        "warm_started_from": ck.get("init_from"),  # train-grf --init, or None (trained from scratch)
         "data": DATA,
         "metrics_test": metrics,
         "best_epoch": ck["epoch"] + 1,
