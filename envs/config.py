@@ -27,8 +27,9 @@ class CommandConfig:
     resample_time: tuple[float, float] = (4.0, 8.0)  # [s] time between resamples (uniform)
     standing_fraction: float = 0.1  # share of commands that are exactly zero
     # share of the other commands that keep one axis only (pure forward/backward, sideways or turning, each a third):
-    # without them a policy meets side-stepping and turning in place only as rare corners of the uniform box
-    single_axis_fraction: float = 0.2
+    # without them a policy meets side-stepping and turning in place only as rare corners of the uniform box.
+    # 0.2 in D1's iterations 1,202-2,087 (side steps learnt; turning in place not: 6 % of commands were pure turns)
+    single_axis_fraction: float = 0.3
     fixed: tuple[float, float, float] | None = None  # (vx, vy, wz): every world gets this command (evaluation)
 
 
