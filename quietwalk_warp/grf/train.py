@@ -222,16 +222,14 @@ def _comparable(d: dict) -> dict:
 
 def _warm_start(model: GRFPINN, init: str | Path, config: GRFTrainConfig, log) -> None:
     """Load a trained checkpoint's weights, normalisation buffers and DLS damping into ``model`` (same model config)."""
-    ckpt = torch.load(Path(init) / "best.pt" if Path(init).is_dir() else init, map_location="cpu", weights_only=False)
-    if not isinstance(ckpt, dict) or ckpt.get("format") != CHECKPOINT_FORMAT:
-        raise ValueError(f"train_grf: init {init} is not a {CHECKPOINT_FORMAT} checkpoint")
-    theirs, ours = asdict(GRFTrainConfig.from_dict(ckpt["config"]).model), asdict(config.model)
+    trained, ckpt = load_checkpoint(init, "cpu")  # checks the format and version
+    theirs, ours = asdict(trained.config), asdict(config.model)
     differ = sorted(k for k in ours if ours[k] != theirs.get(k))
     if differ:
         raise ValueError(f"train_grf: init {init} has another model config (fields {', '.join(differ)}); "
                          "warm start needs the same architecture")  # fmt: skip
-    model.load_state_dict(ckpt["model_state"])
-    model.dls_damping = float(ckpt["dls_damping"])
+    model.load_state_dict(trained.state_dict())
+    model.dls_damping = trained.dls_damping
     log(f"warm start from {init} (its epoch {ckpt.get('epoch', '?')})")
 
 
