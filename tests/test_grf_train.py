@@ -356,7 +356,8 @@ def test_warm_start_continues_from_the_trained_weights(dataset_path, trained, tm
 def test_cli_init_errors_name_the_problem(dataset_path, tmp_path, capsys):
     from quietwalk_warp.cli import main
 
-    assert main(["train-grf", str(dataset_path), "--out", str(tmp_path / "r"), "--init", str(tmp_path / "nope.pt")]) == 2
+    out = ["--out", str(tmp_path / "r")]
+    assert main(["train-grf", str(dataset_path), *out, "--init", str(tmp_path / "nope.pt")]) == 2
     assert "--init: no GRF checkpoint" in capsys.readouterr().err
-    assert main(["train-grf", str(dataset_path), "--out", str(tmp_path / "r"), "--ablation", "--init", "c1"]) == 2
+    assert main(["train-grf", str(dataset_path), *out, "--ablation", "--init", "c1"]) == 2
     assert "not with --ablation" in capsys.readouterr().err

@@ -286,7 +286,8 @@ class GRFPINN(nn.Module):
 
 
 @torch.compiler.disable  # a Warp kernel launch: a graph break under torch.compile (the CUDA graph still captures it)
-def _dls_project(jacobian: torch.Tensor, tau_c: torch.Tensor, damping: float, smooth_beta: float | None) -> torch.Tensor:
+def _dls_project(jacobian: torch.Tensor, tau_c: torch.Tensor, damping: float,
+                 smooth_beta: float | None) -> torch.Tensor:
     """The Warp DLS projection f = max((J J^T + lambda^2 I)^-1 J tau_c, 0) (B, 2) [N] (kernels.dls)."""
     from quietwalk_warp.kernels.dls import dls_project
 
