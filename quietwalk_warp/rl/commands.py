@@ -77,6 +77,10 @@ def _train(args) -> int:
             raise FileNotFoundError(f"--resume: checkpoint not found: {src}")
     print(f"training {cfg.task}: {cfg.env.num_envs} worlds on {cfg.env.device}, up to iteration {cfg.max_iterations}")
     last = trainer.train(time_budget_s=args.time_budget)
+    if args.distributed:  # after a successful run only: a failed rank must not leave the others in a barrier
+        from .distributed import teardown_distributed
+
+        teardown_distributed()
     print(json.dumps(last))
     return 0
 

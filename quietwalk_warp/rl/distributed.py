@@ -36,6 +36,14 @@ def setup_distributed(cfg) -> dict:
     return info
 
 
+def teardown_distributed() -> None:
+    """Wait for every rank, then destroy the process group, so no rank exits while gloo/NCCL threads still talk to it
+    (without it a CPU gloo run sometimes ended with "terminate called without an active exception", SIGABRT)."""
+    if torch.distributed.is_available() and torch.distributed.is_initialized():
+        torch.distributed.barrier()
+        torch.distributed.destroy_process_group()
+
+
 class QuietWalkRunner(OnPolicyRunner):
     """rsl-rl's OnPolicyRunner; multi-process also on CPU (gloo), NCCL on CUDA as upstream."""
 
