@@ -65,7 +65,8 @@ def _time_interleaved(fns: dict, device: str, seconds: float, block: int = 10) -
 
 def raw_standing_state(sim, num_envs: int, device: str) -> dict:
     """Fresh state buffers for the raw-Newton baseline: every world at the builder's standing pose (default joint
-    pose, pelvis at its standing height, at rest), and PD targets holding the default pose (N, 29).
+    pose, pelvis at its standing height, at rest), PD targets holding the default pose (N, 29) and the PD torque
+    buffer (N, 29), for :func:`raw_substep`.
 
     The env's own state is not copied: after its reset the worlds carry random joint offsets and the env's last
     targets, and held still from there some of them fall (session 3-5 baselines did: 216 k steps/s on an H100 with
@@ -79,7 +80,20 @@ def raw_standing_state(sim, num_envs: int, device: str) -> dict:
     with wp.ScopedDevice(device):
         newton.eval_fk(sim.model, sim.model.joint_q, sim.model.joint_qd, raw["s0"])
         raw["hold"] = wp.array(np.tile(DEFAULT_POSE, (num_envs, 1)), dtype=float)
+        raw["torque"] = wp.zeros_like(sim.torque)
     return raw
+
+
+def raw_substep(sim, raw: dict, dt: float) -> None:
+    """One physics substep of the raw baseline: the PD kernel holding ``raw["hold"]``, then ``SolverMuJoCo.step``;
+    swaps ``raw``'s state buffers (an even number of substeps ends where it began, as graph capture needs)."""
+    from .kernels.pd import launch_pd
+
+    s0 = raw["s0"]
+    launch_pd(s0.joint_q, s0.joint_qd, raw["hold"], sim.kp, sim.kd, sim.effort_limit, raw["control"].joint_f,
+              raw["torque"])  # fmt: skip
+    sim.solver.step(s0, raw["s1"], raw["control"], sim.contacts, dt)
+    raw["s0"], raw["s1"] = raw["s1"], raw["s0"]
 
 
 def bench_env(device: str, num_envs: int, seconds: float = 3.0, env_overrides: dict | None = None) -> dict:
@@ -94,7 +108,6 @@ def bench_env(device: str, num_envs: int, seconds: float = 3.0, env_overrides: d
 
     from .envs.config import g1_flat
     from .envs.g1 import G1Env
-    from .kernels.pd import launch_pd
 
     cfg = g1_flat(num_envs=num_envs, device=device, **(env_overrides or {}))
     t0 = time.perf_counter()
@@ -102,16 +115,10 @@ def bench_env(device: str, num_envs: int, seconds: float = 3.0, env_overrides: d
     build_s = time.perf_counter() - t0
     sim = env.sim
     raw = raw_standing_state(sim, num_envs, device)
-    hold = raw["hold"]
-    with wp.ScopedDevice(device):
-        torque = wp.zeros_like(sim.torque)
 
     def raw_substeps():
         for _ in range(cfg.decimation):
-            s0 = raw["s0"]
-            launch_pd(s0.joint_q, s0.joint_qd, hold, sim.kp, sim.kd, sim.effort_limit, raw["control"].joint_f, torque)
-            sim.solver.step(s0, raw["s1"], raw["control"], sim.contacts, cfg.sim_dt)
-            raw["s0"], raw["s1"] = raw["s1"], raw["s0"]
+            raw_substep(sim, raw, cfg.sim_dt)
 
     scope = env._warp_scope()
     with scope, wp.ScopedDevice(device):

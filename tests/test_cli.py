@@ -58,22 +58,14 @@ def test_bench_cpu_end_to_end(tmp_path, capsys):
 def test_raw_baseline_worlds_stand():
     """The raw-Newton baseline starts every world at the standing pose and holds the default pose: after 1.5 s all
     worlds stand (copied from the env after its reset, with its random joint offsets, two of four fell by 1.2 s)."""
-    import warp as wp
-
-    from quietwalk_warp.bench import raw_standing_state
+    from quietwalk_warp.bench import raw_standing_state, raw_substep
     from quietwalk_warp.envs.config import g1_flat
     from quietwalk_warp.envs.g1 import G1Env
-    from quietwalk_warp.kernels.pd import launch_pd
 
     env = G1Env(g1_flat(num_envs=2, device="cpu", use_graph=False))
-    sim = env.sim
-    raw = raw_standing_state(sim, 2, "cpu")
-    torque = wp.zeros_like(sim.torque)
+    raw = raw_standing_state(env.sim, 2, "cpu")
     for _ in range(750):
-        s0 = raw["s0"]
-        launch_pd(s0.joint_q, s0.joint_qd, raw["hold"], sim.kp, sim.kd, sim.effort_limit, raw["control"].joint_f, torque)
-        sim.solver.step(s0, raw["s1"], raw["control"], sim.contacts, env.cfg.sim_dt)
-        raw["s0"], raw["s1"] = raw["s1"], raw["s0"]
+        raw_substep(env.sim, raw, env.cfg.sim_dt)
     pelvis_z = raw["s0"].joint_q.numpy().reshape(2, -1)[:, 2]
     assert (pelvis_z > 0.7).all(), pelvis_z
 

@@ -283,13 +283,14 @@ def train_grf(
     stats = train_set.stats()
     torch.manual_seed(config.seed)
     model = build_model(config.model).to(device)
-    model.set_normalisation(stats["feature_mean"], stats["feature_std"])
-    if config.model.dls_damping is None:
-        model.calibrate_damping(train_set.features, config.damping_fraction)
-    else:
-        model.dls_damping = config.model.dls_damping
-    if init is not None:
+    if init is not None:  # the trained model's weights, normalisation and damping
         _warm_start(model, init, config, log)
+    else:
+        model.set_normalisation(stats["feature_mean"], stats["feature_std"])
+        if config.model.dls_damping is None:
+            model.calibrate_damping(train_set.features, config.damping_fraction)
+        else:
+            model.dls_damping = config.model.dls_damping
     optimizer = torch.optim.Adam(model.parameters(), lr=config.lr)
     generator = torch.Generator(device="cpu").manual_seed(config.seed)
     mass_prior = _mass_prior(train_set, config, device, log) if config.loss.weights.mass > 0 else None
