@@ -85,7 +85,9 @@ case "$mode" in
     secs=${2:-480}
     # a fresh machine: continue from the light checkpoint carried in the repo, if any
     if [ ! -f "$RUN/checkpoint.pt" ] && [ -f ".gpu/run/$PRESET/checkpoint.pt" ]; then cp ".gpu/run/$PRESET/checkpoint.pt" "$RUN/"; fi
-    python -m quietwalk_warp.cli train --preset "$PRESET" --num-envs "$NENV" --device cuda:0 --run-dir "$RUN" \
+    # LAUNCH="python -m torch.distributed.run --standalone --nproc_per_node=1 -m quietwalk_warp.cli train --distributed":
+    # the same piece through torchrun and rsl-rl's NCCL path (#8's one-GPU run)
+    ${LAUNCH:-python -m quietwalk_warp.cli train} --preset "$PRESET" --num-envs "$NENV" --device cuda:0 --run-dir "$RUN" \
       --resume --time-budget "$secs" ${TRAIN_ARGS:-} 2>&1 | grep -v "^Module\|Could not find git" | tail -80
     python - <<PY
 from quietwalk_warp.rl.train import read_checkpoint
