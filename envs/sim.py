@@ -271,6 +271,7 @@ class G1Sim:
             self.effort_limit = wp.array(limits, dtype=float)
             self.q_des = wp.array(np.tile(g1_model.DEFAULT_POSE, (n, 1)), dtype=float)
             self.torque = wp.zeros((n, g1_model.NUM_JOINTS), dtype=float)
+            self.torque_mean = wp.zeros((n, g1_model.NUM_JOINTS), dtype=float)  # mean over the control step
             self.grf_last = wp.zeros((n, 2), dtype=float)
             self.grf_max = wp.zeros((n, 2), dtype=float)
             self.impact_alpha = wp.full(n, float(cfg.rewards.impact_alpha), dtype=float)  # [1/N^2] per world
@@ -412,7 +413,7 @@ class G1Sim:
         for k in range(cfg.decimation):
             launch_pd(
                 self.state_0.joint_q, self.state_0.joint_qd, self.q_des, self.kp, self.kd, self.effort_limit,
-                self.control.joint_f, self.torque,
+                self.control.joint_f, self.torque, torque_mean=self.torque_mean, substep=k, substeps=cfg.decimation,
             )  # fmt: skip
             read = cfg.grf_every_substep or k == cfg.decimation - 1
             self.solver.step(

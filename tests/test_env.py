@@ -43,6 +43,9 @@ def test_standing_grf_equals_weight(stand_env):
     assert torch.all((share - 0.5).abs() < 0.1), share
     h = torch.stack(heights)
     assert (h[-1] - z0).abs().max() < 0.02 and h[50:].std(0).max() < 2e-3, "pelvis height must stay steady"
+    # standing still: the accelerometer reads -g in the pelvis frame, the step-mean torque equals the last substep's
+    torch.testing.assert_close(env.imu_acc, -G * env.projected_gravity, atol=0.2, rtol=0.0)
+    torch.testing.assert_close(env.torque_mean, env.torque, atol=0.5, rtol=0.0)
 
 
 def test_observation_groups_and_shapes(stand_env):

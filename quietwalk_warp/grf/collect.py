@@ -37,7 +37,8 @@ SCRIPTED_MODES = {
     "squat": ((0.0, 0.1), (0.3, 0.7), (0.0, 0.5)),
     "mixed": ((0.0, 0.4), (0.0, 0.7), (0.0, 1.0)),
 }
-FIELDS = ("q", "qd", "qdd", "base_ang_vel", "projected_gravity", "grf", "contact", "command", "tau")
+FIELDS = ("q", "qd", "qdd", "base_ang_vel", "projected_gravity", "grf", "contact", "command", "tau", "tau_mean",
+          "imu_acc")
 
 
 class SwayController:
@@ -164,7 +165,8 @@ def _rollout(env, controller, steps: int) -> dict[str, np.ndarray]:
             obs, _, dones, _ = env.step(controller(obs["policy"]))
             for k, v in (("q", env.q), ("qd", env.qd), ("qdd", env.qdd), ("base_ang_vel", env.base_ang_vel),
                          ("projected_gravity", env.projected_gravity), ("grf", env.grf_mean),
-                         ("contact", env.contact), ("command", env.commands), ("tau", env.torque)):  # fmt: skip
+                         ("contact", env.contact), ("command", env.commands), ("tau", env.torque),
+                         ("tau_mean", env.torque_mean), ("imu_acc", env.imu_acc)):  # fmt: skip
                 rows[k].append(v.detach().cpu().numpy().copy())
             rows["done"].append(dones.cpu().numpy() > 0)
     return {k: np.stack(v) for k, v in rows.items()}

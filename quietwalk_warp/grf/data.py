@@ -53,6 +53,8 @@ FIELDS: dict[str, FieldSpec] = {
     "contact": FieldSpec((2,), "bool", "", "foot in contact (simulator truth or the robot's estimate)"),
     "command": FieldSpec((3,), "float", "m/s, m/s, rad/s", "velocity command (vx, vy, yaw rate)"),
     "tau": FieldSpec((NUM_JOINTS,), "float", "N m", "measured or commanded joint torques (optional)"),
+    "tau_mean": FieldSpec((NUM_JOINTS,), "float", "N m", "joint torques averaged over each step (optional)"),
+    "imu_acc": FieldSpec((3,), "float", "m/s^2", "pelvis accelerometer, specific force, step mean (optional)"),
     "time": FieldSpec((), "float", "s", "timestamps; if present, steps must match the file rate"),
     "motion_mode": FieldSpec((), "int", "", "per-step index into the file's meta['motion_modes']"),
 }
