@@ -50,6 +50,7 @@ class G1Env(VecEnv):
         torque_mean (N, 29) [N m] mean over the step's substeps; imu_acc (N, 3) [m/s^2] pelvis accelerometer
         (specific force, pelvis frame, mean over the step);
         torque_history (N, H, 29) [N m] the applied PD torques of the same frames (a torque-aware GRF predictor);
+        input_history (N, H, 61) [tau, tau_mean, imu_acc] of the same frames (``grf.data.EXTRA_INPUT_FIELDS``);
         proprio_history (N, H, 93) [q, qd, qdd, base_ang_vel, projected_gravity] for the GRF predictor (a fixed
             buffer updated in place every step, oldest frame first).
     """
@@ -133,7 +134,9 @@ class G1Env(VecEnv):
         self._impact_reward_gt = wp.to_torch(self.sim.impact_reward_gt)
         self._policy_hist = z(n, cfg.history_length, self._policy_frame_dim())
         self.proprio_history = z(n, cfg.history_length, 3 * j + 6)
-        self.torque_history = z(n, cfg.history_length, j)  # applied PD torques [N m], same frames (torque-aware PINN)
+        # inputs beyond the paper's, same frames (GRF predictors that read them): [tau, tau_mean, imu_acc] (29 + 29 + 3)
+        self.input_history = z(n, cfg.history_length, 2 * j + 3)
+        self.torque_history = self.input_history[..., :j]  # a view: the applied PD torques [N m] (last substep)
         self._reward_terms = {k: (REWARD_TERMS[k], w) for k, w in cfg.rewards.weights.items() if w != 0.0}
         self._reward_scale = torch.tensor([w * self.dt for _, w in self._reward_terms.values()], device=d)
         self.episode_sums = z(n, len(self._reward_terms))  # (N, terms): weighted sums over the current episode
@@ -307,8 +310,8 @@ class G1Env(VecEnv):
         self.proprio_history.copy_(
             torch.where(mask[:, None, None], proprio[:, None, :].expand_as(self.proprio_history), self.proprio_history)
         )
-        self.torque_history.copy_(torch.where(mask[:, None, None], torch.zeros_like(self.torque_history),
-                                              self.torque_history))  # fmt: skip
+        self.input_history.copy_(torch.where(mask[:, None, None], torch.zeros_like(self.input_history),
+                                             self.input_history))  # fmt: skip
 
     @property
     def sole_drop(self) -> torch.Tensor:
@@ -388,7 +391,8 @@ class G1Env(VecEnv):
         # a new tensor each step: observations handed out earlier stay as they were
         self._policy_hist = torch.cat([self._policy_hist[:, 1:], frame[:, None, :]], dim=1)
         self.proprio_history.copy_(torch.cat([self.proprio_history[:, 1:], proprio[:, None, :]], dim=1))
-        self.torque_history.copy_(torch.cat([self.torque_history[:, 1:], self.torque[:, None, :]], dim=1))
+        inputs = torch.cat([self.torque, self.torque_mean, self.imu_acc], dim=1)
+        self.input_history.copy_(torch.cat([self.input_history[:, 1:], inputs[:, None, :]], dim=1))
         return self._wrap_observations()
 
     def _wrap_observations(self) -> TensorDict:
@@ -416,7 +420,8 @@ class G1Env(VecEnv):
                  "sole_vel", "actions", "last_actions", "qdd", "_qd_prev", "commands", "_command_timer", "contact",
                  "first_contact", "feet_air_time", "last_air_time", "landing_force", "_touchdown_speed",
                  "episode_length_buf", "impact_alpha", "proprio_history", "non_finite_resets")  # fmt: skip
-    _SNAPSHOT_SINCE_V2 = ("torque_history", "imu_acc", "_base_vel_world_prev")  # absent from snapshots written before it existed: left as it is
+    # absent from snapshots written before they existed: left as they are
+    _SNAPSHOT_SINCE_V2 = ("torque_history", "input_history", "imu_acc", "_base_vel_world_prev")
 
     def state_dict(self) -> dict:
         """Everything needed to continue exactly: physics state, MuJoCo warm start, buffers, RNG, observations."""

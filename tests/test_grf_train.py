@@ -298,42 +298,56 @@ def test_compiled_predictor_cuda_graph_matches_eager(trained):
     torch.testing.assert_close(compiled.predict(buffer), eager.predict(buffer), rtol=1e-4, atol=1e-3)
 
 
-def test_torque_aware_model_trains_and_plugs_into_the_env(dataset_path, tmp_path):
-    """torque_input: the Sequence-Net reads [features, tau] (122 per frame); training beats a mean predictor on the
-    held-out sessions, windows without tau are refused by name, and the env provider concatenates the histories."""
-    out = tmp_path / "tau"
-    model_cfg = GRFModelConfig(**TINY_MODEL, torque_input=True)
+@pytest.mark.parametrize("inputs", [{"torque_input": True}, {"extra_inputs": ("tau_mean", "imu_acc")}],
+                         ids=["tau", "tau_mean+imu_acc"])
+def test_input_aware_model_trains_and_plugs_into_the_env(dataset_path, tmp_path, inputs):
+    """torque_input / extra_inputs: the Sequence-Net reads [features, tau] (122 per frame) or [features, tau_mean,
+    imu_acc] (125); training beats a mean predictor on the held-out sessions, windows without the field are refused by
+    name, and the env provider concatenates the histories."""
+    out = tmp_path / "inputs"
+    model_cfg = GRFModelConfig(**TINY_MODEL, **inputs)
+    width = {"tau": 122, "tau_mean+imu_acc": 125}["tau" if "torque_input" in inputs else "tau_mean+imu_acc"]
+    assert model_cfg.num_features == width
     train_grf(dataset_path, out, _config(model=model_cfg), log=None)
     result = evaluate_checkpoint(out / "best.pt", dataset_path, target="grf")
     ds = load_dataset(dataset_path)
     windows = WindowSet(ds.sessions[-2:], history=6, label="grf", fields=model_cfg.feature_fields)
-    assert windows.features.shape[1] == 122
+    assert windows.features.shape[1] == width
     truth = windows.labels
     mean_rmse = float(torch.sqrt(((truth - truth.mean(0)) ** 2).mean()))
     rmse = np.mean([result.overall[f]["rmse"] for f in ("left", "right")])
     assert rmse < mean_rmse, (rmse, mean_rmse)
     session = ds.sessions[0]
-    session.arrays.pop("tau")
-    with pytest.raises(Exception, match="'tau'"):
+    dropped = model_cfg.history_inputs[0]
+    session.arrays.pop(dropped)
+    with pytest.raises(Exception, match=f"'{dropped}'"):
         WindowSet([session], history=6, label="grf", fields=model_cfg.feature_fields)
     predictor = GRFPredictor.from_checkpoint(out, "cpu")
 
-    class FakeEnv:  # G1Env's contract: proprio_history (N, H, 93) and torque_history (N, H, 29), updated in place
+    class FakeEnv:  # G1Env's contract: proprio_history (N, H, 93), input_history (N, H, 61), updated in place
         proprio_history = torch.zeros(3, 6, 93)
-        torque_history = torch.zeros(3, 6, 29)
+        input_history = torch.zeros(3, 6, 61)
 
     env = FakeEnv()
     env.proprio_history[..., 29 + 29 + 29 + 3 + 2] = -1.0
     env.proprio_history[..., :29] = torch.as_tensor(DEFAULT_POSE)
     provide = predictor.grf_provider()
     first = provide(env).clone()
-    env.torque_history[..., 3] = -30.0  # a loaded left knee: the forces follow the torque input
+    knee = 3 if "torque_input" in inputs else 29 + 3  # a loaded left knee (tau or tau_mean): forces follow the input
+    env.input_history[..., knee] = -30.0
     with torch.inference_mode():
         second = provide(env)
     assert first.shape == second.shape == (3, 2) and torch.isfinite(second).all()
     assert not torch.equal(first, second)
-    with pytest.raises(ValueError, match="122"):
+    with pytest.raises(ValueError, match=str(width)):
         predictor.predict(torch.zeros(3, 6, 93))
+
+
+def test_extra_inputs_are_validated():
+    with pytest.raises(ValueError, match="extra_inputs: unknown"):
+        GRFModelConfig(extra_inputs=("force",))
+    with pytest.raises(ValueError, match="repeats"):
+        GRFModelConfig(torque_input=True, extra_inputs=("tau",))
 
 
 def test_warm_start_continues_from_the_trained_weights(dataset_path, trained, tmp_path):

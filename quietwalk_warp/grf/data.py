@@ -70,6 +70,9 @@ NUM_FEATURES = _offset
 TORQUE_FEATURES = FEATURE_FIELDS + ("tau",)
 """Per-frame input of a torque-aware model (``GRFModelConfig.torque_input``): the 93 values, then tau (29) [N m]."""
 NUM_TORQUE_FEATURES = NUM_FEATURES + NUM_JOINTS
+EXTRA_INPUT_FIELDS = ("tau", "tau_mean", "imu_acc")
+"""Per-frame inputs beyond the paper's a model may read (``GRFModelConfig.extra_inputs``), appended in its order; the
+env keeps their histories in ``G1Env.input_history`` (this order: 29 + 29 + 3 values)."""
 SESSION_META_KEYS = ("footwear", "surface", "motion_mode", "controller", "split")
 RATE_TOLERANCE = 0.1
 """Allowed relative deviation of a time step from 1 / rate_hz."""

@@ -22,7 +22,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from .data import FEATURE_FIELDS, FEATURE_SLICES, NUM_FEATURES, NUM_JOINTS, NUM_TORQUE_FEATURES, TORQUE_FEATURES
+from .data import EXTRA_INPUT_FIELDS, FEATURE_FIELDS, FEATURE_SLICES, FIELDS, NUM_JOINTS
 from .dynamics import DynamicsKAN, PotentialKAN
 
 SEQUENCE_NETS = ("tcn", "gru")
@@ -31,6 +31,8 @@ FEATURE_STD_FLOOR = {"q": 0.05, "qd": 0.5, "qdd": 5.0, "base_ang_vel": 0.1, "pro
 input: a joint that barely moves in the training set must not turn small test-time motions into huge inputs."""
 TORQUE_STD_FLOOR = 1.0
 """[N m] floor of the joint-torque standard deviations (torque-aware models)."""
+EXTRA_STD_FLOOR = {"tau": TORQUE_STD_FLOOR, "tau_mean": TORQUE_STD_FLOOR, "imu_acc": 0.1}
+"""Standard-deviation floors of the inputs beyond the paper's [N m, N m, m/s^2]."""
 
 
 @dataclass
@@ -68,11 +70,24 @@ class GRFModelConfig:
     """Beyond the paper: the Sequence-Net also reads each frame's joint torques tau (29) [N m] (a real G1 logs its
     estimates; the env records the applied PD torque), so tau_eff no longer has to guess the actuation. Input frames
     are then ``data.TORQUE_FEATURES`` (122 values); the datasets must hold ``tau``."""
+    extra_inputs: tuple[str, ...] = ()
+    """Beyond the paper: more per-frame Sequence-Net inputs from ``data.EXTRA_INPUT_FIELDS``, appended in this order
+    (after ``tau`` if ``torque_input``): ``tau_mean`` (29) [N m], the joint torques averaged over each 50 Hz step (the
+    torque consistent with the step-mean GRF labels and the finite-difference qdd), ``imu_acc`` (3) [m/s^2], the
+    pelvis accelerometer (specific force, step mean). The datasets must hold them."""
 
     def __post_init__(self):
         self.dynamics_hidden = tuple(int(w) for w in self.dynamics_hidden)
         self.potential_hidden = tuple(int(w) for w in self.potential_hidden)
         self.kan_grid_range = tuple(float(v) for v in self.kan_grid_range)
+        self.extra_inputs = tuple(str(v) for v in self.extra_inputs)
+        unknown = [v for v in self.extra_inputs if v not in EXTRA_INPUT_FIELDS]
+        if unknown:
+            raise ValueError(f"GRFModelConfig.extra_inputs: unknown {unknown}; known: {list(EXTRA_INPUT_FIELDS)}")
+        extras = (("tau",) if self.torque_input else ()) + self.extra_inputs
+        if len(set(extras)) != len(extras):
+            raise ValueError(f"GRFModelConfig.extra_inputs: {list(self.extra_inputs)} repeats an input "
+                             f"(torque_input={self.torque_input} already adds 'tau')")  # fmt: skip
         if self.history < 1:
             raise ValueError(f"GRFModelConfig.history: must be >= 1, got {self.history}")
         for name in ("dynamics_hidden", "potential_hidden"):
@@ -97,13 +112,18 @@ class GRFModelConfig:
 
     @property
     def feature_fields(self) -> tuple[str, ...]:
-        """The per-frame input fields, in order (``data.FEATURE_FIELDS``, plus ``tau`` if ``torque_input``)."""
-        return TORQUE_FEATURES if self.torque_input else FEATURE_FIELDS
+        """The per-frame input fields, in order: ``data.FEATURE_FIELDS``, ``tau`` if ``torque_input``, the extras."""
+        return FEATURE_FIELDS + (("tau",) if self.torque_input else ()) + self.extra_inputs
 
     @property
     def num_features(self) -> int:
-        """Per-frame input width F: 93, or 122 with ``torque_input``."""
-        return NUM_TORQUE_FEATURES if self.torque_input else NUM_FEATURES
+        """Per-frame input width F: 93, 122 with ``torque_input``, plus the extras' widths."""
+        return sum(FIELDS[name].row_shape[0] for name in self.feature_fields)
+
+    @property
+    def history_inputs(self) -> tuple[str, ...]:
+        """The inputs beyond the paper's, in order (the env's ``input_history`` fields this model reads)."""
+        return self.feature_fields[len(FEATURE_FIELDS):]
 
     def kan_kwargs(self) -> dict:
         return {
@@ -202,7 +222,11 @@ class GRFPINN(nn.Module):
         floor = torch.zeros_like(feature_std)
         for name, value in FEATURE_STD_FLOOR.items():
             floor[FEATURE_SLICES[name]] = value
-        floor[NUM_FEATURES:] = TORQUE_STD_FLOOR  # the joint torques of a torque-aware model (empty slice otherwise)
+        offset = sum(FIELDS[name].row_shape[0] for name in FEATURE_FIELDS)
+        for name in self.config.history_inputs:  # inputs beyond the paper's (tau, tau_mean, imu_acc)
+            width = FIELDS[name].row_shape[0]
+            floor[offset : offset + width] = EXTRA_STD_FLOOR[name]
+            offset += width
         self.feature_mean.copy_(feature_mean)
         self.feature_std.copy_(torch.maximum(feature_std, floor))
         q, g = FEATURE_SLICES["q"], FEATURE_SLICES["projected_gravity"]

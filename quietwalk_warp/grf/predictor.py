@@ -2,7 +2,8 @@
 
 ``GRFPredictor.predict(history)`` takes the env's proprio history as a (N, H, 93) tensor view (oldest frame first,
 per frame [q, qd, qdd, base_ang_vel, projected_gravity] as ``data.FEATURE_FIELDS``; a torque-aware model takes
-(N, H, 122) with the joint torques appended, ``data.TORQUE_FEATURES``) and returns the last frame's
+(N, H, 122) with the joint torques appended, ``data.TORQUE_FEATURES``, and a model with ``extra_inputs`` their
+fields too, ``GRFModelConfig.feature_fields``) and returns the last frame's
 per-foot vertical GRF (N, 2) [N] with the hard clamp. The call never synchronises with the host: shapes are fixed at
 the first call (the same N every step), the dynamics of the last frame only are evaluated, and the gradients that
 G = dV/dq and C qd need are taken w.r.t. a detached copy of q with the parameters frozen (``requires_grad=False``),
@@ -24,6 +25,7 @@ from pathlib import Path
 
 import torch
 
+from .data import EXTRA_INPUT_FIELDS, FIELDS
 from .model import GRFPINN
 from .train import load_checkpoint
 
@@ -137,20 +139,27 @@ class GRFPredictor:
     __call__ = predict
 
     def grf_provider(self):
-        """A ``grf_provider`` for ``envs.g1.G1Env``: ``env -> predict(env.proprio_history)`` (N, 2) [N]; a torque-aware
-        model reads [proprio_history, torque_history] through one persistent buffer (written in place each step, so
-        the CUDA graph still reads the same memory)."""
-        if not self.model.config.torque_input:
+        """A ``grf_provider`` for ``envs.g1.G1Env``: ``env -> predict(env.proprio_history)`` (N, 2) [N]; a model that
+        reads inputs beyond the paper's (joint torques, the accelerometer) gets [proprio_history, the fields of
+        env.input_history it reads] through one persistent buffer (written in place each step, so the CUDA graph still
+        reads the same memory)."""
+        extras = self.model.config.history_inputs
+        if not extras:
             return lambda env: self.predict(env.proprio_history)
+        slices, offset = {}, 0
+        for name in EXTRA_INPUT_FIELDS:  # the layout of G1Env.input_history
+            width = FIELDS[name].row_shape[0]
+            slices[name] = slice(offset, offset + width)
+            offset += width
         buffers: dict[int, torch.Tensor] = {}
 
         def provide(env) -> torch.Tensor:
-            proprio, torque = env.proprio_history, env.torque_history
+            proprio, inputs = env.proprio_history, env.input_history
             with torch.inference_mode(False):  # rsl-rl rollouts run in inference mode; the buffer is a normal tensor
                 buf = buffers.get(id(env))
                 if buf is None:
                     buf = buffers[id(env)] = torch.empty(*proprio.shape[:2], self.num_features, device=proprio.device)
-                torch.cat([proprio, torque], dim=2, out=buf)
+                torch.cat([proprio] + [inputs[..., slices[name]] for name in extras], dim=2, out=buf)
             return self.predict(buf)
 
         return provide

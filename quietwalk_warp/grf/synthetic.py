@@ -107,6 +107,11 @@ def synthetic_session(
         for joint, arm in ((leg[0], 0.12), (leg[3], -0.20), (leg[4], 0.08)):
             tau[:, joint] = arm * grf_50[:, foot] + 5.0 * np.sin(q[pick][:, joint])
     tau += rng.normal(0.0, 0.5, tau.shape)
+    # the step means (no random draws: the other fields stay as they were): torques averaged with the previous
+    # frame's, and an accelerometer that reads the vertical force over a 35 kg body plus the pelvis tilt
+    tau_mean = 0.5 * (tau + np.concatenate([tau[:1], tau[:-1]]))
+    imu_acc = -9.81 * gravity[pick]
+    imu_acc[:, 2] += grf_50.sum(1) / 35.0 - 9.81
     f32 = lambda a: np.ascontiguousarray(a, dtype=np.float32)
     return {
         "q": f32(q[pick]),
@@ -120,6 +125,8 @@ def synthetic_session(
         "contact": grf_50 > 1.0,
         "command": f32(np.tile(command, (steps, 1))),
         "tau": f32(tau),
+        "tau_mean": f32(tau_mean),
+        "imu_acc": f32(imu_acc),
         "time": np.arange(steps) / rate_hz,
     }
 
