@@ -135,9 +135,9 @@ def test_solver_options_keep_standing_physics_and_quiet_iteration_warnings(stand
     warn = int(stand_env.sim.solver.mjw_model.opt.warn_overflow)
     assert not warn & (OverflowType.ITERATIONS | OverflowType.LS_ITERATIONS), "routine iteration limits must not print"
     assert warn & OverflowType.NEFC, "constraint-capacity overflows must still print"
-    env = G1Env(g1_stand(num_envs=2, device="cpu", solver_integrator="euler", solver_jacobian="sparse"))
+    env = G1Env(g1_stand(num_envs=2, device=stand_env.device, solver_integrator="euler", solver_jacobian="sparse"))
     env.reset()
-    zeros = torch.zeros(env.num_envs, env.num_actions)
+    zeros = torch.zeros(env.num_envs, env.num_actions, device=env.device)
     sums = []
     for _ in range(50):  # 1 s
         _, _, dones, _ = env.step(zeros)

@@ -249,10 +249,18 @@ def test_predictor_inside_inference_mode(trained):
 CUDA = pytest.mark.skipif(not torch.cuda.is_available(), reason="needs a CUDA device")
 
 
+@pytest.fixture(scope="module")
+def trained_cuda(dataset_path, tmp_path_factory):
+    """A tiny model trained on cuda:0 (the GPU machine's Warp has no CPU kernel compiler)."""
+    out = tmp_path_factory.mktemp("run_cuda")
+    train_grf(dataset_path, out, _config(device="cuda:0"), log=None)
+    return out
+
+
 @CUDA
 @pytest.mark.gpu
-def test_predictor_cuda_graph_matches_eager(trained):
-    out, _ = trained
+def test_predictor_cuda_graph_matches_eager(trained_cuda):
+    out = trained_cuda
     eager = GRFPredictor.from_checkpoint(out, "cuda:0", use_cuda_graph=False)
     graph = GRFPredictor.from_checkpoint(out, "cuda:0")
     buffer = torch.randn(64, 6, 93, device="cuda:0") * 0.1
@@ -287,8 +295,8 @@ def test_compiled_predictor_matches_eager(trained):
 
 @CUDA
 @pytest.mark.gpu
-def test_compiled_predictor_cuda_graph_matches_eager(trained):
-    out, _ = trained
+def test_compiled_predictor_cuda_graph_matches_eager(trained_cuda):
+    out = trained_cuda
     eager = GRFPredictor.from_checkpoint(out, "cuda:0", use_cuda_graph=False)
     compiled = GRFPredictor.from_checkpoint(out, "cuda:0", compile=True)
     buffer = torch.randn(64, 6, 93, device="cuda:0") * 0.1
