@@ -28,13 +28,6 @@ from .sim import G1Sim
 POSTURE_JOINTS = (12, 13, 14) + tuple(range(15, 29))
 """Joints the joint_deviation term keeps near the default pose: waist, arms."""
 HIP_POSTURE_JOINTS = (1, 2, 7, 8)
-GRAVITY = 9.81  # [m/s^2] (Newton's default model gravity)
-
-
-def quat_rotate_inverse(quat_xyzw: torch.Tensor, v: torch.Tensor) -> torch.Tensor:
-    """R(q)^T v for unit quaternions (N, 4) xyzw and vectors (N, 3): world -> body frame."""
-    u, w = quat_xyzw[:, :3], quat_xyzw[:, 3:4]
-    return v * (2.0 * w * w - 1.0) - 2.0 * w * torch.cross(u, v, dim=1) + 2.0 * u * torch.sum(u * v, dim=1, keepdim=True)
 """Joints of the (lighter) hip_deviation term: hip roll and yaw, which side-stepping and turning must use."""
 
 
@@ -93,6 +86,8 @@ class G1Env(VecEnv):
         self.q_des = wp.to_torch(s.q_des)
         self.torque = wp.to_torch(s.torque)
         self.torque_mean = wp.to_torch(s.torque_mean)
+        self.imu_acc = wp.to_torch(s.imu_acc)  # a Warp kernel in the captured step (and at resets) writes it
+        self._base_vel_world_prev = wp.to_torch(s.base_vel_prev)
         self.grf = wp.to_torch(s.grf_last)
         self.grf_max = wp.to_torch(s.grf_max)
         self.grf_mean = wp.to_torch(s.grf_mean)
@@ -123,7 +118,6 @@ class G1Env(VecEnv):
         self.hip_posture_joints = torch.as_tensor(HIP_POSTURE_JOINTS, device=d)
         self.actions, self.last_actions = z(n, j), z(n, j)
         self.qdd, self._qd_prev = z(n, j), z(n, j)
-        self.imu_acc, self._base_vel_world_prev = z(n, 3), z(n, 3)
         self.commands, self._command_timer = z(n, 3), z(n)
         self.contact = z(n, 2, dtype=torch.bool)
         self.first_contact, self.feet_air_time, self.last_air_time = z(n, 2), z(n, 2), z(n, 2)
@@ -192,7 +186,6 @@ class G1Env(VecEnv):
             self.sim.step()
         self.qdd.copy_((self.qd - self._qd_prev) / self.dt)
         self._qd_prev.copy_(self.qd)
-        self._update_imu()
         self.episode_length_buf += 1
         self._update_contacts()
 
@@ -300,8 +293,6 @@ class G1Env(VecEnv):
         for t in (self.actions, self.last_actions, self.qdd, self.feet_air_time, self.last_air_time):
             zero(t)
         self._qd_prev.copy_(torch.where(m, self.qd, self._qd_prev))
-        self._base_vel_world_prev.copy_(torch.where(mask[:, None], self._joint_qd[:, :3], self._base_vel_world_prev))
-        self.imu_acc.copy_(torch.where(mask[:, None], -GRAVITY * self.projected_gravity, self.imu_acc))
         self.q_des.copy_(torch.where(m, self.q if cfg.action_mode == "delta" else self.default_q, self.q_des))
         for t in (self.contact, self.episode_length_buf, self._command_timer, self.episode_sums):
             zero(t)
@@ -405,15 +396,6 @@ class G1Env(VecEnv):
             device=self.device,
         )
         return self._obs
-
-    def _update_imu(self) -> None:
-        """The pelvis accelerometer a 50 Hz log holds: specific force (a - g) [m/s^2] in the pelvis frame, a the
-        backward difference of the world-frame base velocity over the control step (the mean acceleration)."""
-        vel = self._joint_qd[:, :3]
-        acc = (vel - self._base_vel_world_prev) / self.dt
-        acc[:, 2] += GRAVITY
-        self.imu_acc.copy_(quat_rotate_inverse(self.base_quat, acc))
-        self._base_vel_world_prev.copy_(vel)
 
     # ------------------------------------------------------------------------------------------------ snapshots
     _SNAPSHOT = ("_joint_q", "_joint_qd", "_body_q", "q_des", "torque", "grf", "grf_max", "grf_mean", "sole_pos",

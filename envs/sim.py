@@ -30,7 +30,7 @@ import warp as wp
 
 import newton
 
-from ..kernels.observations import launch_base_frame, launch_grf_accumulate, launch_sole_state
+from ..kernels.observations import launch_base_frame, launch_grf_accumulate, launch_imu, launch_sole_state
 from ..kernels.impact import launch_impact_reward
 from ..kernels.pd import launch_pd
 from . import g1_model, surfaces
@@ -272,6 +272,9 @@ class G1Sim:
             self.q_des = wp.array(np.tile(g1_model.DEFAULT_POSE, (n, 1)), dtype=float)
             self.torque = wp.zeros((n, g1_model.NUM_JOINTS), dtype=float)
             self.torque_mean = wp.zeros((n, g1_model.NUM_JOINTS), dtype=float)  # mean over the control step
+            self.gravity = float(-np.asarray(self.model.gravity.numpy()).reshape(-1, 3)[0, 2])  # [m/s^2], 9.81
+            self.imu_acc = wp.zeros((n, 3), dtype=float)  # pelvis accelerometer [m/s^2] (specific force, step mean)
+            self.base_vel_prev = wp.zeros(n, dtype=wp.vec3)  # world-frame base velocity at the last step's end [m/s]
             self.grf_last = wp.zeros((n, 2), dtype=float)
             self.grf_max = wp.zeros((n, 2), dtype=float)
             self.impact_alpha = wp.full(n, float(cfg.rewards.impact_alpha), dtype=float)  # [1/N^2] per world
@@ -428,7 +431,14 @@ class G1Sim:
                     cfg.decimation if cfg.grf_every_substep else 1, self.grf_last, self.grf_max, self.grf_mean,
                 )  # fmt: skip
         self.update_frames()
+        self._launch_imu(reset_only=False)
         launch_impact_reward(self.grf_max, self.impact_alpha, self.impact_reward_gt)
+
+    def _launch_imu(self, *, reset_only: bool) -> None:
+        s, cfg = self.state_0, self.cfg
+        launch_imu(s.joint_q, s.joint_qd, g1_model.COORDS_PER_WORLD, g1_model.DOFS_PER_WORLD,
+                   cfg.sim_dt * cfg.decimation, self.gravity, self.world_mask, self.base_vel_prev, self.imu_acc,
+                   reset_only=reset_only)  # fmt: skip
 
     def update_frames(self) -> None:
         """Sole states, foot gravity and the pelvis-frame base vectors from ``state_0`` (in the captured step; call it
@@ -472,3 +482,4 @@ class G1Sim:
             self.solver.reset(self.state_0, self.world_mask, flags=0)
             newton.eval_fk(self.model, self.state_0.joint_q, self.state_0.joint_qd, self.state_0, mask=self.world_mask)
             self.update_frames()
+            self._launch_imu(reset_only=True)

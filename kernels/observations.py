@@ -117,3 +117,51 @@ def launch_base_frame(joint_q, joint_qd, coords_per_world: int, dofs_per_world: 
         outputs=[base_frame],
         device=base_frame.device,
     )
+
+
+@wp.kernel
+def imu_kernel(
+    joint_q: wp.array[float],
+    joint_qd: wp.array[float],
+    coords_per_world: int,
+    dofs_per_world: int,
+    inv_dt: float,
+    gravity: float,
+    world_mask: wp.array[bool],
+    reset_only: int,
+    base_vel_prev: wp.array[wp.vec3],
+    imu_acc: wp.array2d[float],
+):
+    """One thread per world: the pelvis accelerometer of a 50 Hz log, the specific force a - g [m/s^2] in the pelvis
+    frame, with a the backward difference of the free joint's world-frame linear velocity over the control step
+    (``inv_dt`` = 1 / step [1/s]); then remembers the velocity. ``reset_only``: only the worlds flagged in
+    ``world_mask`` (just reset, at rest): a = 0."""
+    w = wp.tid()
+    if reset_only != 0:
+        if not world_mask[w]:
+            return
+    c = w * coords_per_world
+    d = w * dofs_per_world
+    rot = wp.quat(joint_q[c + 3], joint_q[c + 4], joint_q[c + 5], joint_q[c + 6])
+    vel = wp.vec3(joint_qd[d + 0], joint_qd[d + 1], joint_qd[d + 2])
+    acc = wp.vec3(0.0, 0.0, gravity)
+    if reset_only == 0:
+        acc = acc + (vel - base_vel_prev[w]) * inv_dt
+    body = wp.quat_rotate_inv(rot, acc)
+    for k in range(3):
+        imu_acc[w, k] = body[k]
+    base_vel_prev[w] = vel
+
+
+def launch_imu(joint_q, joint_qd, coords_per_world: int, dofs_per_world: int, step_dt: float, gravity: float,
+               world_mask, base_vel_prev, imu_acc, *, reset_only: bool = False) -> None:
+    """Update ``imu_acc`` (worlds, 3) and ``base_vel_prev`` (worlds,) vec3 after a control step of ``step_dt`` [s]
+    (or, with ``reset_only``, for the worlds flagged in ``world_mask``); see ``imu_kernel``."""
+    wp.launch(
+        imu_kernel,
+        dim=imu_acc.shape[0],
+        inputs=[joint_q, joint_qd, int(coords_per_world), int(dofs_per_world), 1.0 / float(step_dt), float(gravity),
+                world_mask, int(reset_only)],
+        outputs=[base_vel_prev, imu_acc],
+        device=imu_acc.device,
+    )

@@ -135,7 +135,7 @@ def test_solver_options_keep_standing_physics_and_quiet_iteration_warnings(stand
     warn = int(stand_env.sim.solver.mjw_model.opt.warn_overflow)
     assert not warn & (OverflowType.ITERATIONS | OverflowType.LS_ITERATIONS), "routine iteration limits must not print"
     assert warn & OverflowType.NEFC, "constraint-capacity overflows must still print"
-    env = G1Env(g1_stand(num_envs=2, device=stand_env.device, solver_integrator="euler", solver_jacobian="sparse"))
+    env = G1Env(g1_stand(num_envs=2, device=str(stand_env.device), solver_integrator="euler", solver_jacobian="sparse"))
     env.reset()
     zeros = torch.zeros(env.num_envs, env.num_actions, device=env.device)
     sums = []
@@ -324,3 +324,23 @@ def test_snapshot_from_before_torque_history_still_loads():
     env.step(torch.zeros(2, 29))
     env.load_state_dict(old)
     torch.testing.assert_close(env._joint_q.cpu(), snap["_joint_q"])
+
+
+def test_accelerometer_reads_zero_in_free_fall_and_g_at_rest():
+    """imu_acc is the specific force a - g: ~0 for a robot falling freely, -g (pelvis frame) standing still."""
+    env = G1Env(g1_stand(num_envs=2, device="cpu"))
+    env.reset()
+    zeros = torch.zeros(2, 29)
+    for _ in range(100):  # settle onto the ground (2 s)
+        env.step(zeros)
+    torch.testing.assert_close(env.imu_acc, -G * env.projected_gravity, atol=0.5, rtol=0.0)
+    env._joint_q[1, 2] += 1.0  # world 1: lifted 1 m, at rest; world 0 stays on the ground
+    env._joint_qd.zero_()
+    env._world_mask.copy_(torch.tensor([False, True, False]))
+    env.sim.reset_worlds()
+    torch.testing.assert_close(env.imu_acc[1], -G * env.projected_gravity[1], atol=1e-4, rtol=0.0)  # reset: at rest
+    env.step(zeros)
+    assert env.contact[0].all() and not env.contact[1].any()
+    # free fall: the centre of mass falls at g; the pelvis feels only what the PD-held joints push it with
+    assert env.imu_acc[1].norm() < 1.0, env.imu_acc[1]
+    assert (env.imu_acc[0] + G * env.projected_gravity[0]).norm() < 1.0, env.imu_acc[0]  # world 0 still stands
