@@ -38,6 +38,11 @@ DATA = {
         "`quietwalk collect data/grf_walk_v3.h5 --policy quietwalk_warp/models/d1_policy.pt --num-envs 12 "
         "--seconds 30 --footwear barefoot sneaker high_heel --surface concrete wood carpet --test-footwear "
         "skate_shoe barefoot --test-surface yoga_mat wood --test-worlds 2 --seed 5` (only in runs trained on it)",
+        "grf_walk_v5.h5": "the 2,724-iteration D1 walking policy, the same modes, 156 sessions, 104,688 steps (also "
+        "holds tau_mean and imu_acc): `quietwalk collect data/grf_walk_v5.h5 --policy quietwalk_warp/models/"
+        "d1_policy.pt --num-envs 12 --seconds 30 --footwear barefoot sneaker high_heel --surface concrete wood carpet "
+        "--test-footwear skate_shoe barefoot --test-surface yoga_mat wood --test-worlds 2 --seed 15` (only in runs "
+        "trained on it)",
     },
     "committed": False,
     "rate_hz": 50,
