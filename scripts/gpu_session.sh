@@ -70,7 +70,9 @@ case "$mode" in
     walk2=$([ -f /tmp/data/grf_walk_v2.h5 ] && echo /tmp/data/grf_walk_v2.h5)
     # grf_walk_v3.h5 (walking of the 2,087-iteration D1; carry .gpu/w3) likewise
     walk3=$([ -f /tmp/data/grf_walk_v3.h5 ] && echo /tmp/data/grf_walk_v3.h5)
-    timeout "$secs" python -m quietwalk_warp.cli train-grf /tmp/data/grf_sim_v1.h5 /tmp/data/grf_walk_v1.h5 $walk2 $walk3 \
+    # grf_walk_v5.h5 (walking of the 2,724-iteration D1; carry .gpu/w5, 62 MiB, alone) likewise
+    walk5=$([ -f /tmp/data/grf_walk_v5.h5 ] && echo /tmp/data/grf_walk_v5.h5)
+    timeout "$secs" python -m quietwalk_warp.cli train-grf /tmp/data/grf_sim_v1.h5 /tmp/data/grf_walk_v1.h5 $walk2 $walk3 $walk5 \
       --out "/tmp/qw/$name" --epochs 200 --batch-size 1024 --steps-per-epoch 100 --lr-decay-epochs ${GRF_DECAY:-50} \
       --config "${GRF_CONFIG:-/tmp/data/mass_prior.json}" --device cuda:0 2>&1 | grep -v "^Module" | tail -30
     mkdir -p "$OUT/$name" && cp /tmp/qw/$name/*.json /tmp/qw/$name/best.pt /tmp/qw/$name/last.pt "$OUT/$name/" 2>/dev/null
