@@ -175,10 +175,11 @@ def bench_predictor(device: str, num_envs: int, seconds: float = 3.0, model_path
 
 
 def run_bench(device: str, num_envs: list[int], seconds: float = 3.0, what: str = "env",
-              env_overrides: dict | None = None, grf_compile: bool = False, grf_model: str | None = None) -> dict:
+              env_overrides: dict | None = None, grf_compile: bool = False, grf_model: str | None = None,
+              profile_steps: int = 20) -> dict:
     """Env (raw Newton vs env step), kernel and/or GRF-predictor timings (``what``: env, kernels, grf, all; with
     ``all`` the kernels and the predictor also get their share of one env step); ``env_overrides`` are G1EnvConfig
-    fields (e.g. solver iterations) applied to both the raw and the env stepping."""
+    fields (e.g. solver iterations) applied to both the raw and the env stepping. ``profile``: ``bench_profile``."""
     from .devices import resolve_device
 
     device = resolve_device(device)
@@ -196,6 +197,10 @@ def run_bench(device: str, num_envs: list[int], seconds: float = 3.0, what: str 
         for row in out["kernels"].get("results", []):
             if row["batch"] in steps:  # the kernel's share of one env step at the same world count
                 row["share_of_env_step"] = round(row["warp_us"] / 1e3 / steps[row["batch"]], 4)
+    if what == "profile":
+        from .bench_profile import profile_env
+
+        out["profile"] = [profile_env(device, n, steps=profile_steps) for n in num_envs]
     if what in ("grf", "all"):
         steps = {r["num_envs"]: r["env_step_ms"] for r in out["results"]}
         out["grf_predictor"] = []
@@ -239,7 +244,7 @@ def main(args) -> int:
     overrides.update(parse_env_set(getattr(args, "env_set", None) or []))
     result = run_bench(args.device, counts, args.seconds, args.what, overrides,
                        grf_compile=bool(getattr(args, "grf_compile", False)),
-                       grf_model=getattr(args, "grf_model", None))
+                       grf_model=getattr(args, "grf_model", None), profile_steps=getattr(args, "profile_steps", 20))
     text = json.dumps(result, indent=2, default=lambda o: float(o) if isinstance(o, np.floating) else str(o))
     print(text)
     if args.json:

@@ -34,8 +34,10 @@ def _add_demo(sub) -> None:
 
 def _add_bench(sub) -> None:
     p = sub.add_parser("bench", help="benchmarks (JSON): raw Newton vs env step; 'kernels'; 'grf' (GRF predictor); 'all'")
-    p.add_argument("what", nargs="?", default="env", choices=["env", "kernels", "grf", "all"],
-                   help="env: raw Newton vs env step; kernels: ours vs torch; grf: the GRF predictor; all: every one")
+    p.add_argument("what", nargs="?", default="env", choices=["env", "kernels", "grf", "all", "profile"],
+                   help="env: raw Newton vs env step; kernels: ours vs torch; grf: the GRF predictor; all: every one "
+                   "but profile; profile: the env step's torch ops and their times (where the overhead over raw goes)")
+    p.add_argument("--profile-steps", type=int, default=20, help="bench profile: env steps under the profiler")
     p.add_argument("--device", default="cpu", help="cpu or cuda:N")
     p.add_argument("--num-envs", default="4", help="comma-separated world counts, e.g. 1024,4096,8192")
     p.add_argument("--seconds", type=float, default=3.0, help="timing window per measurement")

@@ -10,6 +10,7 @@
 #   bash scripts/gpu_session.sh grf SECONDS      # GRF PINN training piece on the GPU (datasets staged in /tmp/data)
 #   bash scripts/gpu_session.sh cache            # the Warp kernel cache (ours included) -> $OUT, for the next prepare.sh
 #   bash scripts/gpu_session.sh grfc             # the GRF predictor with torch.compile + CUDA graph
+#   bash scripts/gpu_session.sh profile          # the env step's torch ops and their device times at 4,096 worlds
 #   bash scripts/gpu_session.sh finish           # play metrics + walking GRF datasets (<16 MiB each) -> $OUT
 set -uo pipefail
 mode=${1:-bench}
@@ -76,6 +77,10 @@ case "$mode" in
       --out "/tmp/qw/$name" --epochs 200 --batch-size 1024 --steps-per-epoch 100 --lr-decay-epochs ${GRF_DECAY:-50} \
       --config "${GRF_CONFIG:-/tmp/data/mass_prior.json}" --device cuda:0 2>&1 | grep -v "^Module" | tail -30
     mkdir -p "$OUT/$name" && cp /tmp/qw/$name/*.json /tmp/qw/$name/best.pt /tmp/qw/$name/last.pt "$OUT/$name/" 2>/dev/null
+    ;;
+  profile)
+    python -m quietwalk_warp.cli bench profile --device cuda:0 --num-envs "${COUNTS:-4096}" --profile-steps 20 \
+      --json "$OUT/profile.json" 2>&1 | grep -v "^Module" | tail -60
     ;;
   grfc)
     # torch.compile (inductor + triton) compiles for a minute or two on a fresh machine: the log goes to $OUT as it

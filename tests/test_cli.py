@@ -111,3 +111,16 @@ def test_bench_grf_predictor_cpu(tmp_path):
     assert main(["bench", "grf", "--device", "cpu", "--num-envs", "2", "--seconds", "0.2", "--json", str(path)]) == 0
     row = json.loads(path.read_text())["grf_predictor"][0]
     assert row["num_envs"] == 2 and row["predict_ms"] > 0 and row["cuda_graph"] is False
+
+
+def test_bench_profile_cpu(tmp_path):
+    """bench profile counts the env step's torch ops, names the busiest env source lines and lists the top ops."""
+    path = tmp_path / "profile.json"
+    assert main(["bench", "profile", "--device", "cpu", "--num-envs", "2", "--profile-steps", "3",
+                 "--json", str(path)]) == 0  # fmt: skip
+    row = json.loads(path.read_text())["profile"][0]
+    assert row["num_envs"] == 2 and row["steps"] == 3 and row["step_ms_under_profiler"] > 0
+    assert 50 < row["torch_ops_per_step"] < 2000
+    assert any(s["site"].startswith("envs/") for s in row["busiest_sources"])
+    assert row["top_self_cpu"] and all(r["calls_per_step"] > 0 for r in row["top_self_cpu"])
+    assert "top_self_device" not in row  # CPU run
