@@ -114,6 +114,12 @@ class G1Env(VecEnv):
         upper = torch.as_tensor(self.sim.model.joint_limit_upper.numpy()[6 : 6 + j], device=d)
         mid, half = 0.5 * (lower + upper), 0.5 * (upper - lower) * cfg.rewards.soft_joint_limit
         self.soft_q_lower, self.soft_q_upper = mid - half, mid + half
+        nz = cfg.noise
+        widths = ((g1_model.NUM_JOINTS, nz.joint_pos), (g1_model.NUM_JOINTS, nz.joint_vel), (3, nz.ang_vel), (3, nz.gravity))
+        scale = torch.cat([torch.full((k,), float(s), device=d) for k, s in widths])
+        # half-widths of [q - q0, qd, base ang vel, projected gravity]: x + (2u - 1) s = x + u (2s) - s
+        self._noise_scale = scale if nz.enabled and bool(scale.any()) else None
+        self._noise_scale2 = 2.0 * scale
         self.posture_joints = torch.as_tensor(POSTURE_JOINTS, device=d)
         self.hip_posture_joints = torch.as_tensor(HIP_POSTURE_JOINTS, device=d)
         self.actions, self.last_actions = z(n, j), z(n, j)
@@ -189,8 +195,8 @@ class G1Env(VecEnv):
         self.episode_length_buf += 1
         self._update_contacts()
 
-        finite = torch.isfinite(self._joint_q).all(1) & torch.isfinite(self._joint_qd).all(1)
-        finite &= self._joint_qd.abs().amax(1) < 1e3
+        # NaN / inf anywhere in a world's q make its sum non-finite; in qd they fail the speed check (NaN < x is False)
+        finite = torch.isfinite(self._joint_q.sum(1)) & (self._joint_qd.abs().amax(1) < 1e3)
         tilt = torch.acos((-self.projected_gravity[:, 2]).clamp(-1.0, 1.0))
         fell = (self.base_pos[:, 2] < cfg.termination_height) | (tilt > cfg.termination_tilt)
         self.terminated = fell | ~finite
@@ -368,12 +374,10 @@ class G1Env(VecEnv):
 
     def _frames(self) -> tuple[torch.Tensor, torch.Tensor]:
         """The newest policy frame (N, 96) and GRF-predictor frame (N, 93)."""
-        nz = self.cfg.noise
-        q_rel, qd, w, g = self.q - self.default_q, self.qd, self.base_ang_vel, self.projected_gravity
-        if nz.enabled:
-            u = lambda x, s: x + (2.0 * self._rand(*x.shape) - 1.0) * s if s > 0 else x  # noqa: E731
-            q_rel, qd, w, g = u(q_rel, nz.joint_pos), u(qd, nz.joint_vel), u(w, nz.ang_vel), u(g, nz.gravity)
-        policy = torch.cat([q_rel, qd, w, g, self.commands, self.actions], dim=1)
+        sensed = torch.cat([self.q - self.default_q, self.qd, self.base_ang_vel, self.projected_gravity], dim=1)
+        if self._noise_scale is not None:  # uniform noise, one draw for all channels (few ops: launch-bound on GPUs)
+            sensed = torch.addcmul(sensed, self._rand(*sensed.shape), self._noise_scale2) - self._noise_scale
+        policy = torch.cat([sensed, self.commands, self.actions], dim=1)
         proprio = torch.cat([self.q, self.qd, self.qdd, self.base_ang_vel, self.projected_gravity], dim=1)
         return policy, proprio
 

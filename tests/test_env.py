@@ -344,3 +344,23 @@ def test_accelerometer_reads_zero_in_free_fall_and_g_at_rest():
     # free fall: the centre of mass falls at g; the pelvis feels only what the PD-held joints push it with
     assert env.imu_acc[1].norm() < 1.0, env.imu_acc[1]
     assert (env.imu_acc[0] + G * env.projected_gravity[0]).norm() < 1.0, env.imu_acc[0]  # world 0 still stands
+
+
+def test_observation_noise_is_uniform_within_each_channels_half_width():
+    """The policy frame's noise: within +-half-width per channel, spread over it, none where the width is 0."""
+    from quietwalk_warp.envs.config import NoiseConfig
+
+    cfg = g1_stand(num_envs=64, device="cpu")
+    cfg.noise = NoiseConfig(enabled=True, joint_pos=0.01, joint_vel=0.0, ang_vel=0.2, gravity=0.05)
+    env = G1Env(cfg)
+    env.reset()
+    obs, *_ = env.step(torch.zeros(64, 29))
+    frame = obs["policy"][:, -96:]
+    clean = torch.cat([env.q - env.default_q, env.qd, env.base_ang_vel, env.projected_gravity], dim=1)
+    noise = frame[:, :64] - clean
+    for part, width in ((slice(0, 29), 0.01), (slice(29, 58), 0.0), (slice(58, 61), 0.2), (slice(61, 64), 0.05)):
+        n = noise[:, part]
+        assert n.abs().max() <= width + 1e-5, (part, n.abs().max())
+        if width > 0:
+            assert n.abs().max() > 0.8 * width and abs(float(n.mean())) < 0.1 * width, (part, n.abs().max(), n.mean())
+    torch.testing.assert_close(frame[:, 64:67], env.commands)  # commands and the last action carry no noise
