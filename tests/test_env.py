@@ -364,3 +364,18 @@ def test_observation_noise_is_uniform_within_each_channels_half_width():
         if width > 0:
             assert n.abs().max() > 0.8 * width and abs(float(n.mean())) < 0.1 * width, (part, n.abs().max(), n.mean())
     torch.testing.assert_close(frame[:, 64:67], env.commands)  # commands and the last action carry no noise
+
+
+def test_input_history_layout_is_the_predictors():
+    """G1Env.input_history holds, per frame, the fields of grf.data.EXTRA_INPUT_FIELDS in that order (the GRF
+    predictor's env provider slices it by that layout)."""
+    from quietwalk_warp.grf.data import EXTRA_INPUT_FIELDS, field_slices
+
+    env = G1Env(g1_stand(num_envs=2, device="cpu"))
+    env.reset()
+    env.step(torch.zeros(2, 29))
+    slices = field_slices(EXTRA_INPUT_FIELDS)
+    newest = env.input_history[:, -1]
+    assert newest.shape[1] == max(s.stop for s in slices.values())
+    for name, value in (("tau", env.torque), ("tau_mean", env.torque_mean), ("imu_acc", env.imu_acc)):
+        torch.testing.assert_close(newest[:, slices[name]], value)

@@ -61,15 +61,22 @@ FIELDS: dict[str, FieldSpec] = {
 LABEL_FIELDS = ("grf", "grf_insole")
 FEATURE_FIELDS = ("q", "qd", "qdd", "base_ang_vel", "projected_gravity")
 """Per-frame PINN input, concatenated in this order: 29 + 29 + 29 + 3 + 3 = 93 values."""
-FEATURE_SLICES = {}
-_offset = 0
-for _name in FEATURE_FIELDS:
-    FEATURE_SLICES[_name] = slice(_offset, _offset + FIELDS[_name].row_shape[0])
-    _offset += FIELDS[_name].row_shape[0]
-NUM_FEATURES = _offset
+
+
+def field_slices(names) -> dict[str, slice]:
+    """Where each of ``names`` (fields of per-row shape (width,)) lies in their concatenation along the last axis."""
+    out, offset = {}, 0
+    for name in names:
+        width = FIELDS[name].row_shape[0]
+        out[name] = slice(offset, offset + width)
+        offset += width
+    return out
+
+
+FEATURE_SLICES = field_slices(FEATURE_FIELDS)
+NUM_FEATURES = FEATURE_SLICES[FEATURE_FIELDS[-1]].stop
 TORQUE_FEATURES = FEATURE_FIELDS + ("tau",)
 """Per-frame input of a torque-aware model (``GRFModelConfig.torque_input``): the 93 values, then tau (29) [N m]."""
-NUM_TORQUE_FEATURES = NUM_FEATURES + NUM_JOINTS
 EXTRA_INPUT_FIELDS = ("tau", "tau_mean", "imu_acc")
 """Per-frame inputs beyond the paper's a model may read (``GRFModelConfig.extra_inputs``), appended in its order; the
 env keeps their histories in ``G1Env.input_history`` (this order: 29 + 29 + 3 values)."""

@@ -22,7 +22,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from .data import EXTRA_INPUT_FIELDS, FEATURE_FIELDS, FEATURE_SLICES, FIELDS, NUM_JOINTS
+from .data import EXTRA_INPUT_FIELDS, FEATURE_FIELDS, FEATURE_SLICES, FIELDS, NUM_JOINTS, field_slices
 from .dynamics import DynamicsKAN, PotentialKAN
 
 SEQUENCE_NETS = ("tcn", "gru")
@@ -84,7 +84,7 @@ class GRFModelConfig:
         unknown = [v for v in self.extra_inputs if v not in EXTRA_INPUT_FIELDS]
         if unknown:
             raise ValueError(f"GRFModelConfig.extra_inputs: unknown {unknown}; known: {list(EXTRA_INPUT_FIELDS)}")
-        extras = (("tau",) if self.torque_input else ()) + self.extra_inputs
+        extras = self.history_inputs
         if len(set(extras)) != len(extras):
             raise ValueError(f"GRFModelConfig.extra_inputs: {list(self.extra_inputs)} repeats an input "
                              f"(torque_input={self.torque_input} already adds 'tau')")  # fmt: skip
@@ -222,11 +222,9 @@ class GRFPINN(nn.Module):
         floor = torch.zeros_like(feature_std)
         for name, value in FEATURE_STD_FLOOR.items():
             floor[FEATURE_SLICES[name]] = value
-        offset = sum(FIELDS[name].row_shape[0] for name in FEATURE_FIELDS)
+        where = field_slices(self.config.feature_fields)
         for name in self.config.history_inputs:  # inputs beyond the paper's (tau, tau_mean, imu_acc)
-            width = FIELDS[name].row_shape[0]
-            floor[offset : offset + width] = EXTRA_STD_FLOOR[name]
-            offset += width
+            floor[where[name]] = EXTRA_STD_FLOOR[name]
         self.feature_mean.copy_(feature_mean)
         self.feature_std.copy_(torch.maximum(feature_std, floor))
         q, g = FEATURE_SLICES["q"], FEATURE_SLICES["projected_gravity"]

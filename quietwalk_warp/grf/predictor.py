@@ -25,7 +25,7 @@ from pathlib import Path
 
 import torch
 
-from .data import EXTRA_INPUT_FIELDS, FIELDS
+from .data import EXTRA_INPUT_FIELDS, field_slices
 from .model import GRFPINN
 from .train import load_checkpoint
 
@@ -146,11 +146,7 @@ class GRFPredictor:
         extras = self.model.config.history_inputs
         if not extras:
             return lambda env: self.predict(env.proprio_history)
-        slices, offset = {}, 0
-        for name in EXTRA_INPUT_FIELDS:  # the layout of G1Env.input_history
-            width = FIELDS[name].row_shape[0]
-            slices[name] = slice(offset, offset + width)
-            offset += width
+        slices = field_slices(EXTRA_INPUT_FIELDS)  # the layout of G1Env.input_history
         buffers: dict[int, torch.Tensor] = {}
 
         def provide(env) -> torch.Tensor:
