@@ -116,6 +116,9 @@ class G1EnvConfig:
     contact_threshold: float = 1.0  # [N] per-foot vertical force above which the foot counts as in contact
     grf_every_substep: bool = True  # read contact forces every substep (max/mean over substeps; brief contacts)
     use_graph: bool = True  # capture the physics substeps in a graph (CUDA graph, or Warp's CPU graph)
+    # CUDA: capture the whole env step (physics, rewards, terminations, resets, observations) in one CUDA graph,
+    # replayed per step (the torch side is ~200 small ops; launched one by one they cost ~4 ms at 4,096 worlds)
+    capture_step: bool = True
     compile_rewards: bool = False  # torch.compile the reward terms (fused kernels; the first step compiles, ~10 s)
     solver_iterations: int = 10
     solver_ls_iterations: int = 20
@@ -217,8 +220,9 @@ class G1EnvConfig:
         if self.foot_collision == "menagerie" and set(self.footwear_per_world()) != {"barefoot"}:
             raise ValueError("foot_collision: 'menagerie' (the 4 menagerie foot spheres) is barefoot only; "
                              "use 'spheres' or 'auto' for footwear")  # fmt: skip
-        if not isinstance(self.sole_compliance, bool):
-            raise ValueError(f"sole_compliance: expected a bool, got {self.sole_compliance!r}")
+        for name in ("sole_compliance", "capture_step", "use_graph", "compile_rewards"):
+            if not isinstance(getattr(self, name), bool):
+                raise ValueError(f"{name}: expected a bool, got {getattr(self, name)!r}")
         validate_names(self.surface, "surface", SURFACES)
         if self.terrain is not None:
             if self.terrain not in TERRAINS:

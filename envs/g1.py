@@ -24,6 +24,7 @@ from . import g1_model
 from .config import G1EnvConfig
 from .rewards import REWARD_TERMS
 from .sim import G1Sim
+from .step_graph import StepGraph
 
 POSTURE_JOINTS = (12, 13, 14) + tuple(range(15, 29))
 """Joints the joint_deviation term keeps near the default pose: waist, arms."""
@@ -59,6 +60,7 @@ class G1Env(VecEnv):
         self.dt = cfg.control_dt
         self.grf_provider = grf_provider
         self._stream = None  # Warp's own (blocking) stream: ordered against torch's legacy default stream
+        self._capturing = False  # True while StepGraph captures a step (the physics then runs its substeps eagerly)
         if self.device.type == "cuda" and torch.cuda.current_stream(self.device).cuda_stream != 0:
             # torch runs on a side stream: put Warp on it too (a graph cannot be captured on the legacy stream 0)
             self._stream = wp.stream_from_torch(torch.cuda.current_stream(self.device))
@@ -73,10 +75,13 @@ class G1Env(VecEnv):
         with self._warp_scope():
             self.sim.capture(self._stream)
         self.reset()
+        self._step_graph = StepGraph(self) if cfg.capture_step and self.device.type == "cuda" else None
 
     # ------------------------------------------------------------------------------------------------ setup
     def _warp_scope(self):
-        return wp.ScopedStream(self._stream) if self._stream is not None else contextlib.nullcontext()
+        if self._stream is None or self._capturing:  # (a step capture has set the capture stream already)
+            return contextlib.nullcontext()
+        return wp.ScopedStream(self._stream)
 
     def _make_views(self) -> None:
         n, s = self.num_envs, self.sim
@@ -140,16 +145,24 @@ class G1Env(VecEnv):
         self._reward_terms = {k: (REWARD_TERMS[k], w) for k, w in cfg.rewards.weights.items() if w != 0.0}
         self._reward_scale = torch.tensor([w * self.dt for _, w in self._reward_terms.values()], device=d)
         self.episode_sums = z(n, len(self._reward_terms))  # (N, terms): weighted sums over the current episode
-        self._log = {f"Episode_Reward/{k}": z(()) for k in self._reward_terms}
-        self._log.update({k: z(()) for k in ("Episode_Termination/fall", "Episode_Termination/time_out",
-                                                "Episode_Termination/non_finite", "Metrics/landing_force",
-                                                "Metrics/grf_max", "Metrics/touchdown_speed")})  # fmt: skip
+        self._make_log()
         self.non_finite_resets = z((), dtype=torch.long)
-        self._log_zero = z(())
+        self._termination_log_scale = torch.tensor([1.0 / n, 1.0 / n, 1.0], device=d)  # fall, time_out: shares; non_finite: count
         self.footwear = list(self.sim.footwear)  # per-world names (set_footwear switches them at reset)
         self.surface = list(self.sim.surface)
         self._sole_drop = torch.as_tensor(self.sim.sole_drop, device=d)
         self._read_state()
+
+    _LOG_KEYS = ("Episode_Termination/fall", "Episode_Termination/time_out", "Episode_Termination/non_finite",
+                 "Metrics/landing_force", "Metrics/grf_max", "Metrics/touchdown_speed")  # fmt: skip
+
+    def _make_log(self) -> None:
+        """``self._log``: {name: 0-d view} into one buffer (reward terms first), updated in place every step (a
+        captured step graph writes the same memory); ``extras["log"]`` hands out a copy of it."""
+        keys = [f"Episode_Reward/{k}" for k in self._reward_terms] + list(self._LOG_KEYS)
+        old = getattr(self, "_log", {})
+        self._log_buf = torch.stack([old.get(k, torch.zeros((), device=self.device)) for k in keys]).clone()
+        self._log = dict(zip(keys, self._log_buf.unbind(0)))
 
     def _policy_frame_dim(self) -> int:
         return 2 * g1_model.NUM_JOINTS + 9 + g1_model.NUM_JOINTS
@@ -180,16 +193,24 @@ class G1Env(VecEnv):
         return self._obs
 
     def step(self, actions: torch.Tensor) -> tuple[TensorDict, torch.Tensor, torch.Tensor, dict]:
-        cfg = self.cfg
         if actions.shape != (self.num_envs, self.num_actions):
             raise ValueError(f"actions: expected shape {(self.num_envs, self.num_actions)}, got {tuple(actions.shape)}")
-        a = torch.nan_to_num(actions.to(self.device, torch.float32), 0.0, 0.0, 0.0).clamp(-cfg.action_clip, cfg.action_clip)
+        outputs = self._step_graph.step(actions) if self._step_graph is not None else None
+        if outputs is None:  # eager: the CPU, the warm-up step before a capture, or a step with host work
+            outputs = self._step_tensors(actions.to(self.device, torch.float32))
+        return self._package(*outputs)
+
+    def _step_tensors(self, actions: torch.Tensor) -> tuple[torch.Tensor, ...]:
+        """One policy step on the device, no host sync: (policy obs, privileged obs, reward, dones, time_outs, log
+        values), new tensors. Every persistent buffer is written in place, so a CUDA graph of this replays it."""
+        cfg = self.cfg
+        a = torch.nan_to_num(actions, 0.0, 0.0, 0.0).clamp(-cfg.action_clip, cfg.action_clip)
         self.last_actions.copy_(self.actions)
         self.actions.copy_(a)
         base = self.q if cfg.action_mode == "delta" else self.default_q
         self.q_des.copy_(base + self.action_scale * a)
         with self._warp_scope():
-            self.sim.step()
+            self.sim.step(eager=self._capturing)
         self.qdd.copy_((self.qd - self._qd_prev) / self.dt)
         self._qd_prev.copy_(self.qd)
         self.episode_length_buf += 1
@@ -199,18 +220,24 @@ class G1Env(VecEnv):
         finite = torch.isfinite(self._joint_q.sum(1)) & (self._joint_qd.abs().amax(1) < 1e3)
         tilt = torch.acos((-self.projected_gravity[:, 2]).clamp(-1.0, 1.0))
         fell = (self.base_pos[:, 2] < cfg.termination_height) | (tilt > cfg.termination_tilt)
-        self.terminated = fell | ~finite
+        self.terminated.copy_(fell | ~finite)
         time_out = self.episode_length_buf >= self.max_episode_length
         values = self._reward_values()
         values = torch.where(finite[:, None], values, torch.zeros_like(values))  # non-finite worlds score 0
         self.episode_sums += values
         reward = values.sum(dim=1)
         dones = self.terminated | time_out
-        self._log_episodes(dones, fell & finite, time_out & ~self.terminated, ~finite)
+        time_out = time_out & ~self.terminated
+        self._log_episodes(dones, fell & finite, time_out, ~finite)
         self._reset_worlds(dones)
         self._resample_commands()
-        extras = {"time_outs": (time_out & ~self.terminated).float(), "log": dict(self._log)}
-        return self._observations(), reward, dones.long(), extras
+        self._update_histories()
+        return (*self._observation_tensors(), reward, dones.long(), time_out.float(), self._log_buf.clone())
+
+    def _package(self, policy, privileged, reward, dones, time_outs, log) -> tuple[TensorDict, torch.Tensor, torch.Tensor, dict]:
+        """The rsl-rl step result of ``_step_tensors``' tensors."""
+        extras = {"time_outs": time_outs, "log": dict(zip(self._log, log.unbind(0)))}
+        return self._wrap_observations(policy, privileged), reward, dones, extras
 
     def _weighted_terms(self) -> torch.Tensor:
         """(N, terms) every reward term times weight * dt (one tensor; ``cfg.compile_rewards`` compiles this)."""
@@ -220,7 +247,8 @@ class G1Env(VecEnv):
         """Reset every world (randomised pose and command under the seed)."""
         self._reset_worlds(torch.ones(self.num_envs, dtype=torch.bool, device=self.device))
         self._resample_commands()
-        return self._observations(), {}
+        self._update_histories()
+        return self._wrap_observations(*self._observation_tensors()), {}
 
     def reset_worlds(self, mask: torch.Tensor) -> None:
         """Reset the worlds where ``mask`` (N,) bool is True; the others are untouched."""
@@ -249,26 +277,22 @@ class G1Env(VecEnv):
         """Log the mean of ``value`` over ``mask``; keep the previous value when the mask is empty (no host sync)."""
         count = mask.sum()
         mean = torch.sum(torch.where(mask, value, torch.zeros_like(value))) / count.clamp(min=1)
-        self._log[key] = torch.where(count > 0, mean, self._log[key])
+        self._log[key].copy_(torch.where(count > 0, mean, self._log[key]))
 
     def _log_episodes(self, dones, fell, time_out, non_finite) -> None:
+        terminations = self._log_buf[len(self._reward_terms) : len(self._reward_terms) + 3]  # fall, time_out, non_finite
         if self.device.type == "cpu" and not bool(dones.any()):  # nothing ended (free to test on the CPU)
-            zero = self._log_zero
-            self._log.update({"Episode_Termination/fall": zero, "Episode_Termination/time_out": zero,
-                              "Episode_Termination/non_finite": zero})  # fmt: skip
+            terminations.zero_()
             self._log_contacts()
             return
         ep_s = self.episode_length_buf.float() * self.dt
         count = dones.sum()
         per_s = self.episode_sums / ep_s.clamp(min=self.dt)[:, None]
         means = torch.sum(torch.where(dones[:, None], per_s, torch.zeros_like(per_s)), dim=0) / count.clamp(min=1)
-        keys = [f"Episode_Reward/{name}" for name in self._reward_terms]
-        previous = torch.stack([self._log[k] for k in keys])
-        self._log.update(zip(keys, torch.where(count > 0, means, previous).unbind(0)))
-        n = float(self.num_envs)
-        self._log["Episode_Termination/fall"] = fell.sum().float() / n
-        self._log["Episode_Termination/time_out"] = time_out.sum().float() / n
-        self._log["Episode_Termination/non_finite"] = non_finite.sum().float()
+        previous = self._log_buf[: len(self._reward_terms)]
+        previous.copy_(torch.where(count > 0, means, previous))
+        counts = torch.stack([fell.sum(), time_out.sum(), non_finite.sum()]).float()
+        terminations.copy_(counts * self._termination_log_scale)
         self.non_finite_resets += non_finite.sum()
         self._log_contacts()
 
@@ -276,7 +300,7 @@ class G1Env(VecEnv):
         first = self.first_contact > 0
         self._masked_mean_into("Metrics/landing_force", self.landing_force, first)
         self._masked_mean_into("Metrics/touchdown_speed", self._touchdown_speed, first)
-        self._log["Metrics/grf_max"] = self.grf_max.amax(1).mean()
+        self._log["Metrics/grf_max"].copy_(self.grf_max.amax(1).mean())
 
     def _reset_worlds(self, mask: torch.Tensor) -> None:
         if self.device.type == "cpu" and not bool(mask.any()):
@@ -303,7 +327,9 @@ class G1Env(VecEnv):
         for t in (self.contact, self.episode_length_buf, self._command_timer, self.episode_sums):
             zero(t)
         frame, proprio = self._frames()
-        self._policy_hist = torch.where(mask[:, None, None], frame[:, None, :].expand_as(self._policy_hist), self._policy_hist)
+        self._policy_hist.copy_(
+            torch.where(mask[:, None, None], frame[:, None, :].expand_as(self._policy_hist), self._policy_hist)
+        )
         self.proprio_history.copy_(
             torch.where(mask[:, None, None], proprio[:, None, :].expand_as(self.proprio_history), self.proprio_history)
         )
@@ -381,24 +407,24 @@ class G1Env(VecEnv):
         proprio = torch.cat([self.q, self.qd, self.qdd, self.base_ang_vel, self.projected_gravity], dim=1)
         return policy, proprio
 
-    def _observations(self) -> TensorDict:
+    def _update_histories(self) -> None:
+        """Shift the newest frames into the policy, GRF-predictor and input histories (in place)."""
         frame, proprio = self._frames()
-        # a new tensor each step: observations handed out earlier stay as they were
-        self._policy_hist = torch.cat([self._policy_hist[:, 1:], frame[:, None, :]], dim=1)
+        self._policy_hist.copy_(torch.cat([self._policy_hist[:, 1:], frame[:, None, :]], dim=1))
         self.proprio_history.copy_(torch.cat([self.proprio_history[:, 1:], proprio[:, None, :]], dim=1))
         inputs = torch.cat([self.torque, self.torque_mean, self.imu_acc], dim=1)
         self.input_history.copy_(torch.cat([self.input_history[:, 1:], inputs[:, None, :]], dim=1))
-        return self._wrap_observations()
 
-    def _wrap_observations(self) -> TensorDict:
-        """Groups: ``policy`` = the flattened history; ``privileged`` = base lin vel (3), true per-foot GRF (mean over
-        substeps, 2), contact flags (2), sole heights (2)."""
+    def _observation_tensors(self) -> tuple[torch.Tensor, torch.Tensor]:
+        """New tensors (observations handed out earlier stay as they were): ``policy`` = the flattened history
+        (N, H*96); ``privileged`` = base lin vel (3), true per-foot GRF (mean over substeps, 2), contact flags (2),
+        sole heights (2)."""
         privileged = torch.cat([self.base_lin_vel, self.grf_mean, self.contact.float(), self.sole_pos[:, :, 2]], dim=1)
-        self._obs = TensorDict(
-            {"policy": self._policy_hist.reshape(self.num_envs, -1), "privileged": privileged},
-            batch_size=[self.num_envs],
-            device=self.device,
-        )
+        return self._policy_hist.reshape(self.num_envs, -1).clone(), privileged
+
+    def _wrap_observations(self, policy: torch.Tensor, privileged: torch.Tensor) -> TensorDict:
+        self._obs = TensorDict({"policy": policy, "privileged": privileged}, batch_size=[self.num_envs],
+                               device=self.device)  # fmt: skip
         return self._obs
 
     # ------------------------------------------------------------------------------------------------ snapshots
@@ -436,13 +462,17 @@ class G1Env(VecEnv):
                 getattr(self, k).copy_(d[k].to(self.device))
         wp.to_torch(self.sim.state_0.body_qd).copy_(d["_body_qd"].to(self.device))
         wp.to_torch(self.sim.solver.mjw_data.qacc_warmstart).copy_(d["_qacc_warmstart"].to(self.device))
-        self._policy_hist = d["_policy_hist"].to(self.device)
+        self._policy_hist.copy_(d["_policy_hist"].to(self.device))
         if d.get("reward_terms") == list(self._reward_terms):
             self.episode_sums.copy_(d["episode_sums"].to(self.device))
-        self._log.update({k: v.to(self.device) for k, v in d["log"].items()})
+        for k, v in d["log"].items():
+            if k in self._log:
+                self._log[k].copy_(v.to(self.device))
         self.generator.set_state(d["generator"])
+        if self._step_graph is not None:  # captured again with the restored generator
+            self._step_graph.invalidate()
         self._read_state()
-        self._wrap_observations()
+        self._wrap_observations(*self._observation_tensors())
 
     def set_reward_weight(self, name: str, weight: float) -> None:
         """Change (or add, or with 0 remove) a reward term's weight at run time (curriculum)."""
@@ -454,7 +484,7 @@ class G1Env(VecEnv):
             self._reward_terms.pop(name, None)
         else:
             self._reward_terms[name] = (REWARD_TERMS[name], float(weight))
-            self._log.setdefault(f"Episode_Reward/{name}", torch.zeros((), device=self.device))
+        self._make_log()  # (a captured step graph sees the changed weights and is captured again)
         self._reward_scale = torch.tensor([w * self.dt for _, w in self._reward_terms.values()], device=self.device)
         zeros = torch.zeros(self.num_envs, device=self.device)
         self.episode_sums = torch.stack([old.get(k, zeros) for k in self._reward_terms], dim=1)

@@ -466,9 +466,10 @@ class G1Sim:
                 self._substeps()
             self.graph = cap.graph
 
-    def step(self) -> None:
-        """Advance one control step (``decimation`` physics steps)."""
-        if self.graph is not None:
+    def step(self, *, eager: bool = False) -> None:
+        """Advance one control step (``decimation`` physics steps): the captured graph, or with ``eager`` (or no
+        graph) the launches themselves (inside an outer capture: a graph cannot be launched into one)."""
+        if self.graph is not None and not eager:
             wp.capture_launch(self.graph, stream=self._stream)
         else:
             with wp.ScopedDevice(self.device):

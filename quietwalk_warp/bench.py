@@ -49,7 +49,8 @@ def _time_interleaved(fns: dict, device: str, seconds: float, block: int = 10) -
     """Median seconds per call of each function, timed in alternating blocks so that load changes on a shared
     machine hit every candidate alike."""
     for fn in fns.values():
-        fn()
+        for _ in range(3):  # (the env's step graph: an eager step, then the capture)
+            fn()
     _sync(device)
     samples = {k: [] for k in fns}
     start = time.perf_counter()
@@ -151,6 +152,9 @@ def bench_env(device: str, num_envs: int, seconds: float = 3.0, env_overrides: d
         "raw_pelvis_height_min_m": round(float(raw["s0"].joint_q.numpy().reshape(num_envs, -1)[:, 2].min()), 3),
         "physics_substeps": cfg.decimation,
         "captured": cfg.use_graph,
+        # the whole env step (physics + torch side) in one CUDA graph; captures: 2 = one per timed action mode
+        "step_graph": env._step_graph is not None,
+        "step_graph_captures": env._step_graph.captures if env._step_graph is not None else 0,
     }
 
 

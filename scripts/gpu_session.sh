@@ -25,7 +25,7 @@ case "$mode" in
     python -c "import warp, newton, mujoco, mujoco_warp, torch; print('warp', warp.__version__, 'newton', newton.__version__, 'mujoco', mujoco.__version__, 'torch', torch.__version__, torch.version.cuda)"
     timeout "${TEST_TIMEOUT:-200}" python -m pytest -q -p no:cacheprovider -k "cuda and not cpu_equals and not cpu_device" \
       tests/test_env.py tests/test_kernels_dls.py tests/test_kernels_contact_jacobian.py tests/test_kernels_impact.py \
-      tests/test_kernels_capture.py tests/test_grf_train.py 2>&1 | tee "$OUT/cuda_tests.txt" | tail -25
+      tests/test_kernels_capture.py tests/test_grf_train.py tests/test_env_step_graph.py 2>&1 | tee "$OUT/cuda_tests.txt" | tail -25
     ;;
   finish)
     CK="$RUN/checkpoint.pt"

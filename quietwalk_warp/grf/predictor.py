@@ -35,7 +35,8 @@ class GRFPredictor:
 
     Args:
         model: a trained model (its parameters are frozen in place; put it on the device first).
-        use_cuda_graph: capture the forward into a CUDA graph on CUDA devices.
+        use_cuda_graph: capture the forward into a CUDA graph on CUDA devices (inside an outer capture, e.g. the env's
+            step graph, the forward joins that one instead).
         zero_copy: let the graph read the first call's history buffer itself (if contiguous float32); later calls
             must then pass that same buffer. False: the graph owns a private input buffer and every call copies.
         warmup: eager iterations before capture (cuBLAS/allocator warm-up on a side stream).
@@ -119,11 +120,13 @@ class GRFPredictor:
 
     def _predict(self, history: torch.Tensor) -> torch.Tensor:
         self._check(history)
+        # inside an outer capture (the env's step graph) the forward joins it: a graph cannot be replayed into another
+        outer_capture = history.is_cuda and torch.cuda.is_current_stream_capturing()
         if self._shape is None:
             self._shape = tuple(history.shape)
-            if self.use_cuda_graph:
+            if self.use_cuda_graph and not outer_capture:
                 self._capture(history)
-        if self._graph is None:
+        if self._graph is None or outer_capture:
             features = history.to(torch.float32)
             return self._forward_fn(features.clone() if features.is_inference() else features)
         if history.data_ptr() != self._static_in.data_ptr():

@@ -1,0 +1,103 @@
+"""The whole env step in one CUDA graph (``G1EnvConfig.capture_step``): the same results as the eager step, captured
+once, captured again when the configuration the step bakes in changes, outputs that later steps leave alone."""
+
+import pytest
+import torch
+
+from quietwalk_warp.envs.config import g1_flat
+from quietwalk_warp.envs.g1 import G1Env
+from quietwalk_warp.envs.step_graph import step_signature
+
+cuda = pytest.mark.skipif(not torch.cuda.is_available(), reason="needs a CUDA device")
+
+
+def test_step_signature_follows_the_config_the_step_reads():
+    cfg = g1_flat(num_envs=2, device="cpu", capture_step=True)
+    env = G1Env(cfg)
+    assert env._step_graph is None  # the CPU steps eagerly
+    s0 = step_signature(env)
+    assert step_signature(env) == s0
+    env.cfg.commands.lin_vel_x = (0.0, 1.0)
+    s1 = step_signature(env)
+    assert s1 != s0
+    env.cfg.rewards.weights["alive"] = 3.0  # mutated in place: the signature holds a copy
+    assert step_signature(env) != s1
+    s2 = step_signature(env)
+    env.grf_provider = lambda e: e.grf_max
+    assert step_signature(env) != s2
+
+
+def _pair(num_envs=64, **overrides):
+    make = lambda capture: G1Env(g1_flat(num_envs=num_envs, device="cuda:0", seed=5, capture_step=capture,  # noqa: E731
+                                         episode_length_s=0.4, **overrides))
+    return make(True), make(False)
+
+
+def _close(a, b, atol):
+    torch.testing.assert_close(a, b, atol=atol, rtol=0.0)
+
+
+@cuda
+def test_cuda_step_graph_matches_the_eager_step_with_resets():
+    graphed, eager = _pair()
+    gen = torch.Generator(device="cuda:0").manual_seed(0)
+    earlier = None
+    for i in range(45):  # 0.4 s episodes: two rounds of time-out resets
+        a = 0.3 * torch.randn(64, 29, device="cuda:0", generator=gen)
+        og, rg, dg, eg = graphed.step(a)
+        oe, re, de, ee = eager.step(a)
+        # RNG: the same draws (commands, reset poses, noise) from the registered generator
+        assert torch.equal(graphed.commands, eager.commands), i
+        assert torch.equal(dg, de) and torch.equal(eg["time_outs"], ee["time_outs"]), i
+        _close(og["policy"], oe["policy"], 2e-3)
+        _close(og["privileged"], oe["privileged"], 1e-1)
+        _close(rg, re, 1e-4)
+        assert set(eg["log"]) == set(ee["log"])
+        for k in eg["log"]:
+            _close(eg["log"][k], ee["log"][k], 1e-2 * max(1.0, float(ee["log"][k].abs())))
+        if i == 10:
+            earlier = (og["policy"].clone(), og["policy"])
+    assert int(eager.episode_length_buf.max()) < 20  # resets happened
+    assert graphed._step_graph.captures == 1
+    # an observation handed out earlier is not overwritten by later replays
+    assert torch.equal(earlier[0], earlier[1])
+
+
+@cuda
+def test_cuda_step_graph_recaptures_after_a_config_change():
+    graphed, eager = _pair(num_envs=16)
+    zeros = torch.zeros(16, 29, device="cuda:0")
+    results = []
+    for env in (graphed, eager):
+        for _ in range(4):
+            env.step(zeros)
+        env.set_reward_weight("alive", 5.0)
+        env.cfg.commands.fixed = (0.5, 0.0, 0.0)
+        env._command_timer.zero_()  # resample now
+        for _ in range(4):
+            _, rew, _, extras = env.step(zeros)
+        results.append((rew, extras))
+    assert graphed._step_graph.captures == 2
+    assert torch.equal(graphed.commands, eager.commands)
+    assert torch.all(graphed.commands[:, 0] == 0.5)
+    _close(results[0][0], results[1][0], 1e-4)
+    assert "Episode_Reward/alive" in results[0][1]["log"]
+
+
+@cuda
+def test_cuda_step_graph_runs_a_grf_predictor_inside():
+    from quietwalk_warp.grf.predictor import GRFPredictor
+    from quietwalk_warp.models import grf_model_path
+
+    graphed, eager = _pair(num_envs=32)
+    for env in (graphed, eager):  # the torque-aware model: its provider also reads env.input_history
+        env.grf_provider = GRFPredictor.from_checkpoint(grf_model_path("c1_tau"), "cuda:0").grf_provider()
+        env.impact_alpha.fill_(1e-5)
+    zeros = torch.zeros(32, 29, device="cuda:0")
+    for _ in range(6):
+        rg = graphed.step(zeros)[1]
+        re = eager.step(zeros)[1]
+    assert graphed._step_graph.captures == 1
+    assert torch.isfinite(rg).all()
+    _close(rg, re, 1e-3)
+    _close(graphed.impact_reward(), eager.impact_reward(), 1e-3)
