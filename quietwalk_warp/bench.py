@@ -133,8 +133,9 @@ def bench_env(device: str, num_envs: int, seconds: float = 3.0, env_overrides: d
     times = _time_interleaved({"raw": lambda: wp.capture_launch(raw_graph, stream=env._stream),
                                "env": lambda: env.step(actions)}, device, 2 * seconds)  # fmt: skip
     raw_s, env_s = times["raw"], times["env"]
-    # the same env holding its pose (offset actions, zero action: no falls, no resets): the env's own overhead
-    env.cfg.action_mode = "offset"
+    # the same env holding its pose (offset actions, zero action: no falls, no resets), every world reset to the
+    # exact standing pose the raw worlds hold (no joint noise, heading 0): the same physical state, the env's overhead
+    env.cfg.action_mode, env.cfg.reset_joint_noise, env.cfg.reset_yaw = "offset", 0.0, False
     env.reset()
     zeros = torch.zeros_like(actions)
     hold_s = _time_interleaved({"raw": lambda: wp.capture_launch(raw_graph, stream=env._stream),
