@@ -46,27 +46,27 @@ def _max_diff(a, b) -> float:
 
 @cuda
 def test_cuda_step_graph_matches_the_eager_step_with_resets():
-    """Against two eager envs of the same seed: the random draws (commands, reset poses, noise) and every
-    termination are identical; observations and rewards differ no more than the two eager runs differ from each
-    other (the contact solver's float sums are not bitwise reproducible on a GPU), with a small floor."""
-    graphed, eager, eager2 = _make(True, 64), _make(False, 64), _make(False, 64)
+    """Against an eager env of the same seed: the random draws (commands, reset poses, noise) and every termination
+    are identical; observations and rewards agree closely over the first steps of each episode. (Not over whole
+    episodes: the contact solver's float sums are not bitwise reproducible on a GPU, and two eager runs of the same
+    seed also part after a few contact events -- measured on an H200: ~1e-5 for 4-11 steps, then up to 1.4.)"""
+    graphed, eager = _make(True, 64), _make(False, 64)
     gen = torch.Generator(device="cuda:0").manual_seed(0)
     earlier, rows = None, []
     for i in range(45):  # 0.4 s episodes (20 steps): two rounds of time-out resets
         a = 0.1 * torch.randn(64, 29, device="cuda:0", generator=gen)
         og, rg, dg, eg = graphed.step(a)
         oe, re, de, ee = eager.step(a)
-        o2, r2, _, _ = eager2.step(a)
         assert torch.equal(graphed.commands, eager.commands), f"step {i}: commands"
         assert torch.equal(dg, de) and torch.equal(eg["time_outs"], ee["time_outs"]), f"step {i}: dones"
         assert torch.equal(graphed.episode_length_buf, eager.episode_length_buf), f"step {i}: episode lengths"
         assert set(eg["log"]) == set(ee["log"])
-        rows.append((i, _max_diff(og["policy"], oe["policy"]), _max_diff(o2["policy"], oe["policy"]),
-                     _max_diff(rg, re), _max_diff(r2, re)))  # fmt: skip
+        rows.append((i, _max_diff(og["policy"], oe["policy"]), _max_diff(rg, re)))
         if i == 10:
             earlier = (og["policy"].clone(), og["policy"])
-    for i, obs_g, obs_e, rew_g, rew_e in rows:
-        assert obs_g <= max(10 * obs_e, 5e-3) and rew_g <= max(10 * rew_e, 1e-3), f"step {i}: {rows}"
+    for i, obs_diff, rew_diff in rows:
+        if i % 20 < 4:  # the first steps after each reset (all worlds reset together: 20-step episodes)
+            assert obs_diff < 1e-3 and rew_diff < 1e-4, f"step {i}: {rows}"
     assert int(eager.episode_length_buf.max()) < 20  # resets happened
     assert graphed._step_graph.captures == 1
     # an observation handed out earlier is not overwritten by later replays
