@@ -1,8 +1,10 @@
 """``quietwalk bench profile``: where one env step's time goes outside the captured physics graph.
 
 At thousands of worlds on a GPU every small torch op of the env step (rewards, observations, contacts, resets,
-logging) costs a kernel launch and its Python dispatch whatever the batch, so the env's overhead over raw Newton is
-mostly a count of ops. This profile reports, for ``G1Env.step`` with random actions (resets included):
+logging) costs a kernel launch and its Python dispatch whatever the batch. On CUDA the env replays its whole step as
+one graph (``capture_step``), which removes the dispatch but not the kernels (measured in session 7: the graph moved
+the step by ~1 %). The profile therefore steps eagerly (``capture_step=False``) to see the ops. It reports, for
+``G1Env.step`` with random actions (resets included):
 
 * ``torch_ops_per_step``: the aten ops one step dispatches (a ``TorchDispatchMode`` count), and the source lines
   (file:line in ``envs/``) that dispatch the most;
@@ -50,7 +52,7 @@ def profile_env(device: str, num_envs: int, steps: int = 20, most: int = 15) -> 
 
     if steps < 1:
         raise ValueError(f"profile_env: steps must be >= 1, got {steps}")
-    env = G1Env(g1_flat(num_envs=num_envs, device=device))
+    env = G1Env(g1_flat(num_envs=num_envs, device=device, capture_step=False))  # eager: the ops themselves
     env.reset()
     gen = torch.Generator(device=env.device).manual_seed(0)
     actions = 0.3 * torch.randn(num_envs, env.num_actions, device=env.device, generator=gen)

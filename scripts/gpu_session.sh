@@ -90,8 +90,10 @@ case "$mode" in
     ;;
   train)
     secs=${2:-480}
-    # a fresh machine: continue from the light checkpoint carried in the repo, if any
-    if [ ! -f "$RUN/checkpoint.pt" ] && [ -f ".gpu/run/$PRESET/checkpoint.pt" ]; then cp ".gpu/run/$PRESET/checkpoint.pt" "$RUN/"; fi
+    # a fresh machine: continue from the light checkpoint carried in the repo, if any (CARRIED=.gpu/scratch for a
+    # from-scratch run kept apart from the shipped D1's chain: RUN=/tmp/qw/scratch CARRIED=.gpu/scratch ... train 280)
+    carried=${CARRIED:-.gpu/run}
+    if [ ! -f "$RUN/checkpoint.pt" ] && [ -f "$carried/$PRESET/checkpoint.pt" ]; then cp "$carried/$PRESET/checkpoint.pt" "$RUN/"; fi
     # LAUNCH="python -m torch.distributed.run --standalone --nproc_per_node=1 -m quietwalk_warp.cli train --distributed":
     # the same piece through torchrun and rsl-rl's NCCL path (#8's one-GPU run)
     ${LAUNCH:-python -m quietwalk_warp.cli train} --preset "$PRESET" --num-envs "$NENV" --device cuda:0 --run-dir "$RUN" \
