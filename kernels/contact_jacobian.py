@@ -21,7 +21,13 @@ import torch
 import warp as wp
 from quietwalk_warp.kernels._torch import check_tensor, launch, warp_arg
 
-__all__ = ["ContactJacobian", "contact_jacobian_reference", "contact_jacobian_torch", "sole_positions_reference"]
+__all__ = [
+    "ContactJacobian",
+    "contact_jacobian_reference",
+    "contact_jacobian_torch",
+    "foot_wrench_jacobian_torch",
+    "sole_positions_reference",
+]
 
 NUM_FEET = 2
 MAX_CHAIN_LENGTH = 8
@@ -345,32 +351,57 @@ def contact_jacobian_reference(chains, q, projected_gravity, eps: float = 1e-6) 
     return J, height(q)
 
 
+def _chain_walk_torch(arrays: dict, q: torch.Tensor, foot: int):
+    """Forward kinematics of one leg chain in the pelvis frame (plain torch, batched): hinge anchors and unit axes
+    (B, k, 3), the sole point (B, 3) [m] and the foot's orientation (B, 3, 3)."""
+    opts = {"dtype": q.dtype, "device": q.device}
+    B = q.shape[0]
+    R = torch.eye(3, **opts).expand(B, 3, 3)
+    t = torch.zeros(B, 3, **opts)
+    anchors, axes = [], []
+    for k in range(arrays["body_pos"].shape[1]):
+        t = t + _mv(R, torch.as_tensor(arrays["body_pos"][foot, k], **opts))
+        R = R @ torch.as_tensor(_quat_wxyz_to_matrix(arrays["body_quat"][foot, k]), **opts)
+        anchor = torch.as_tensor(arrays["joint_pos"][foot, k], **opts)
+        axis = torch.as_tensor(arrays["joint_axis"][foot, k], **opts)
+        anchors.append(t + _mv(R, anchor))
+        axes.append(_mv(R, axis))
+        Rj = _axis_angle_matrix(axis, q[:, int(arrays["joint_index"][foot, k])], torch)
+        t = t + _mv(R, anchor - _mv(Rj, anchor))
+        R = R @ Rj
+    p = t + _mv(R, torch.as_tensor(arrays["sole_point"][foot], **opts))
+    return torch.stack(anchors, 1), torch.stack(axes, 1), p, R
+
+
 def contact_jacobian_torch(
     chains, q: torch.Tensor, projected_gravity: torch.Tensor
 ) -> tuple[torch.Tensor, torch.Tensor]:
     """Plain-torch analytic equivalent of :meth:`ContactJacobian.from_proprio` (any float dtype, batched)."""
+    J6, up, p = foot_wrench_jacobian_torch(chains, q, projected_gravity, sole_positions=True)
+    return torch.einsum("bfrn,br->bfn", J6[:, :, :3], up), torch.einsum("bfr,br->bf", p, up)
+
+
+def foot_wrench_jacobian_torch(chains, q: torch.Tensor, projected_gravity: torch.Tensor, *,
+                               sole_positions: bool = False):
+    """The full 6D Jacobian of each sole point (beyond the paper's vertical rows; plain torch, any float dtype).
+
+    Rows 0-2: d(sole point)/dq [m/rad], rows 3-5: the foot's angular velocity per joint rate [rad/rad], both in the
+    pelvis frame; a foot wrench (force F [N] at the sole point, moment M [N m]) maps to joint torques
+    tau = J_lin^T F + J_ang^T M. Its vertical force is up^T F, whatever the centre of pressure and the friction.
+
+    Args:
+        q: (B, n) [rad]; projected_gravity: (B, 3) unit gravity in the pelvis frame (up = its negative).
+    Returns:
+        J6 (B, 2, 6, n) and up (B, 3); with ``sole_positions`` also the sole points (B, 2, 3) [m].
+    """
     arrays = _chain_arrays(chains, q.shape[1])
-    opts = {"dtype": q.dtype, "device": q.device}
     up = -torch.nn.functional.normalize(projected_gravity, dim=-1)
-    B = q.shape[0]
-    J = torch.zeros(B, NUM_FEET, q.shape[1], **opts)
-    heights = []
+    J6 = torch.zeros(q.shape[0], NUM_FEET, 6, q.shape[1], dtype=q.dtype, device=q.device)
+    soles = []
     for foot in range(NUM_FEET):
-        R = torch.eye(3, **opts).expand(B, 3, 3)
-        t = torch.zeros(B, 3, **opts)
-        anchors, axes = [], []
-        for k in range(arrays["body_pos"].shape[1]):
-            t = t + _mv(R, torch.as_tensor(arrays["body_pos"][foot, k], **opts))
-            R = R @ torch.as_tensor(_quat_wxyz_to_matrix(arrays["body_quat"][foot, k]), **opts)
-            anchor = torch.as_tensor(arrays["joint_pos"][foot, k], **opts)
-            axis = torch.as_tensor(arrays["joint_axis"][foot, k], **opts)
-            anchors.append(t + _mv(R, anchor))
-            axes.append(_mv(R, axis))
-            Rj = _axis_angle_matrix(axis, q[:, int(arrays["joint_index"][foot, k])], torch)
-            t = t + _mv(R, anchor - _mv(Rj, anchor))
-            R = R @ Rj
-        p = t + _mv(R, torch.as_tensor(arrays["sole_point"][foot], **opts))
-        cols = torch.linalg.cross(torch.stack(axes, 1), p[:, None] - torch.stack(anchors, 1), dim=-1)
-        J[:, foot, torch.as_tensor(arrays["joint_index"][foot], device=q.device)] = (cols * up[:, None]).sum(-1)
-        heights.append((p * up).sum(-1))
-    return J, torch.stack(heights, dim=1)
+        anchors, axes, p, _ = _chain_walk_torch(arrays, q, foot)
+        cols = torch.as_tensor(arrays["joint_index"][foot], device=q.device)
+        J6[:, foot, :3, cols] = torch.linalg.cross(axes, p[:, None] - anchors, dim=-1).transpose(1, 2)
+        J6[:, foot, 3:, cols] = axes.transpose(1, 2)
+        soles.append(p)
+    return (J6, up, torch.stack(soles, 1)) if sole_positions else (J6, up)

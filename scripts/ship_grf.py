@@ -43,6 +43,16 @@ DATA = {
         "d1_policy.pt --num-envs 12 --seconds 30 --footwear barefoot sneaker high_heel --surface concrete wood carpet "
         "--test-footwear skate_shoe barefoot --test-surface yoga_mat wood --test-worlds 2 --seed 15` (only in runs "
         "trained on it)",
+        "grf_walk_v4.h5": "the 2,087-iteration D1 walking policy, held-out footwear never seen in training: "
+        "`quietwalk collect data/grf_walk_v4.h5 --policy <2,087-iteration d1_policy.pt> --num-envs 16 --seconds 20 "
+        "--footwear barefoot sneaker skate_shoe --surface flat concrete carpet --test-footwear high_heel "
+        "--test-surface wood --seed 11` (89,800 steps; holds tau_mean and imu_acc; test = high heels on wood; only in "
+        "runs trained on it)",
+        "grf_walk_v6.h5": "the 3,115-iteration D1 walking policy, the v3 protocol, 152 sessions, 104,696 steps (holds "
+        "tau_mean and imu_acc): `quietwalk collect data/grf_walk_v6.h5 --policy quietwalk_warp/models/d1_policy.pt "
+        "--num-envs 12 --seconds 30 --footwear barefoot sneaker high_heel --surface concrete wood carpet "
+        "--test-footwear skate_shoe barefoot --test-surface yoga_mat wood --test-worlds 2 --seed 25` (only in runs "
+        "trained on it)",
     },
     "committed": False,
     "rate_hz": 50,
@@ -69,7 +79,10 @@ def main() -> None:
     ck = torch.load(run / "best.pt", map_location="cpu", weights_only=False)
     hist = json.loads((run / "history.json").read_text())
     weights = ck["config"]["loss"]["weights"]
-    inputs = "proprioception + joint torques" if ck["config"]["model"].get("torque_input") else "proprioception"
+    model_cfg = ck["config"]["model"]
+    inputs = "proprioception + joint torques" if model_cfg.get("torque_input") else "proprioception"
+    if model_cfg.get("extra_inputs"):
+        inputs += " + " + " + ".join(model_cfg["extra_inputs"])
     meta = {
         "model": f"GRF PINN, configuration C1 (full loss"
         + (f" + rigid-body mass prior, weight {weights['mass']}" if weights.get("mass") else "")

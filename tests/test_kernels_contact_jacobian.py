@@ -284,3 +284,37 @@ def test_errors(chains):
     if wp.get_cuda_device_count():
         with pytest.raises(ValueError, match="q: expected a tensor on 'cpu'"):
             jac.from_proprio(q.to("cuda:0"), g)
+
+
+def test_foot_wrench_jacobian_matches_finite_differences(chains, joint_limits):
+    """The 6D sole Jacobian (beyond the paper): linear rows vs central differences of the sole positions, angular
+    rows vs central differences of the foot orientation (R(q + h e_j) R(q - h e_j)^T ~ I + 2h [w_j]x); its vertical
+    projection is J_n."""
+    from quietwalk_warp.kernels.contact_jacobian import _chain_arrays, _chain_walk_torch, foot_wrench_jacobian_torch
+
+    rng = np.random.default_rng(3)
+    lo, hi = joint_limits
+    q = torch.as_tensor(rng.uniform(lo, hi, size=(6, 29)))
+    g = torch.nn.functional.normalize(torch.as_tensor(rng.normal(size=(6, 3)) * [0.2, 0.2, 1.0] - [0, 0, 2.0]), dim=1)
+    J6, up = foot_wrench_jacobian_torch(chains, q, g)
+    assert J6.shape == (6, 2, 6, 29) and J6.dtype == torch.float64
+    h = 1e-6
+    lin_fd = np.zeros((6, 2, 3, 29))
+    ang_fd = np.zeros((6, 2, 3, 29))
+    arrays = _chain_arrays(chains, 29)
+    for j in range(29):
+        dq = torch.zeros_like(q)
+        dq[:, j] = h
+        lin_fd[..., j] = (sole_positions_reference(chains, q + dq) - sole_positions_reference(chains, q - dq)) / (2 * h)
+        for foot in range(2):
+            Rp, Rm = _chain_walk_torch(arrays, q + dq, foot)[3], _chain_walk_torch(arrays, q - dq, foot)[3]
+            W = (Rp @ Rm.transpose(1, 2) - torch.eye(3, dtype=q.dtype)) / (2 * h)  # [w_j]x in the pelvis frame
+            ang_fd[:, foot, :, j] = torch.stack([W[:, 2, 1], W[:, 0, 2], W[:, 1, 0]], -1).numpy()
+    np.testing.assert_allclose(J6[:, :, :3].numpy(), lin_fd, atol=1e-6)
+    np.testing.assert_allclose(J6[:, :, 3:].numpy(), ang_fd, atol=1e-5)
+    Jn, _ = contact_jacobian_torch(chains, q, g)
+    torch.testing.assert_close(torch.einsum("bfrn,br->bfn", J6[:, :, :3], up), Jn)
+    # each foot's rows touch only its own leg's joints
+    for foot in range(2):
+        others = np.setdiff1d(np.arange(29), np.asarray(chains.joint_index[foot]))
+        assert torch.all(J6[:, foot][..., others] == 0)

@@ -26,6 +26,7 @@ from .data import EXTRA_INPUT_FIELDS, FEATURE_FIELDS, FEATURE_SLICES, FIELDS, NU
 from .dynamics import DynamicsKAN, PotentialKAN
 
 SEQUENCE_NETS = ("tcn", "gru")
+CONTACT_MODELS = ("vertical", "wrench")
 FEATURE_STD_FLOOR = {"q": 0.05, "qd": 0.5, "qdd": 5.0, "base_ang_vel": 0.1, "projected_gravity": 0.02}
 """Floors of the per-feature standard deviations [rad, rad/s, rad/s^2, rad/s, 1] that standardise the Sequence-Net
 input: a joint that barely moves in the training set must not turn small test-time motions into huge inputs."""
@@ -76,6 +77,12 @@ class GRFModelConfig:
     torque consistent with the step-mean GRF labels and the finite-difference qdd), ``imu_acc`` (3) [m/s^2], the
     pelvis accelerometer (specific force, step mean). The datasets must hold them."""
 
+    contact_model: str = "vertical"
+    """How tau_c becomes per-foot forces. "vertical" (the paper): the DLS projection onto the two vertical sole rows
+    J_n. "wrench" (beyond the paper): the DLS projection onto each foot's full 6D sole Jacobian (12 rows: force and
+    moment per foot), then the vertical component up^T F of each foot's force, so that ankle moments (a moving centre
+    of pressure) and friction no longer leak into the vertical force."""
+
     def __post_init__(self):
         self.dynamics_hidden = tuple(int(w) for w in self.dynamics_hidden)
         self.potential_hidden = tuple(int(w) for w in self.potential_hidden)
@@ -103,6 +110,8 @@ class GRFModelConfig:
         for name in ("mass_eps", "potential_scale", "tau_eff_init_scale", "kan_input_min_std", "input_clip"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"GRFModelConfig.{name}: must be > 0, got {getattr(self, name)}")
+        if self.contact_model not in CONTACT_MODELS:
+            raise ValueError(f"GRFModelConfig.contact_model: must be one of {CONTACT_MODELS}, got {self.contact_model!r}")
         if self.sequence_net not in SEQUENCE_NETS:
             raise ValueError(f"GRFModelConfig.sequence_net: must be one of {SEQUENCE_NETS}, got {self.sequence_net!r}")
         if self.dls_damping is not None and not self.dls_damping > 0:
@@ -234,6 +243,13 @@ class GRFPINN(nn.Module):
             torch.cat([feature_mean[q], feature_mean[g]]), torch.cat([kan_std[q], kan_std[g]])
         )
 
+    def _foot_chains(self):
+        if self._chains is None:
+            from quietwalk_warp.envs.g1_model import foot_chains
+
+            self._chains = foot_chains()
+        return self._chains
+
     @torch.compiler.disable  # Warp kernels (and their lazily built numpy -> wp.array tables) stay out of dynamo
     def contact_jacobian(self, q: torch.Tensor, gravity: torch.Tensor) -> torch.Tensor:
         """J_n (B, 2, 29) [m/rad] from q (B, 29) and projected gravity (B, 3); float32, no gradient."""
@@ -241,11 +257,7 @@ class GRFPINN(nn.Module):
         if self._contact_jacobian is None or self._contact_jacobian.device != device:
             from quietwalk_warp.kernels.contact_jacobian import ContactJacobian
 
-            if self._chains is None:
-                from quietwalk_warp.envs.g1_model import foot_chains
-
-                self._chains = foot_chains()
-            self._contact_jacobian = ContactJacobian(self._chains, device, num_joints=NUM_JOINTS)
+            self._contact_jacobian = ContactJacobian(self._foot_chains(), device, num_joints=NUM_JOINTS)
         q32 = q.detach().to(torch.float32).contiguous()
         g32 = gravity.detach().to(torch.float32).contiguous()
         return self._contact_jacobian.from_proprio(q32, g32)[0].to(q.dtype)
@@ -296,9 +308,12 @@ class GRFPINN(nn.Module):
         m_qdd, c_qd = self.dynamics(q, qd, qdd, create_graph=create_graph)
         g_force = self.potential(q, gravity, create_graph=create_graph)
         tau_c = m_qdd + c_qd + g_force - tau_eff.reshape(B * Hp, NUM_JOINTS)
-        jacobian = self.contact_jacobian(q, gravity)
         beta = self.config.train_smooth_beta if smooth else None
-        force = _dls_project(jacobian, tau_c.contiguous(), self.dls_damping, beta)
+        if self.config.contact_model == "wrench":
+            force, jacobian = _wrench_project(self._foot_chains(), q, gravity, tau_c, self.dls_damping, beta)
+        else:
+            jacobian = self.contact_jacobian(q, gravity)
+            force = _dls_project(jacobian, tau_c.contiguous(), self.dls_damping, beta)
         return GRFOutput(
             force=force.reshape(B, Hp, 2),
             tau_c=tau_c.reshape(B, Hp, NUM_JOINTS),
@@ -314,3 +329,23 @@ def _dls_project(jacobian: torch.Tensor, tau_c: torch.Tensor, damping: float,
     from quietwalk_warp.kernels.dls import dls_project
 
     return dls_project(jacobian, tau_c, damping, smooth_beta=smooth_beta)
+
+
+def _wrench_project(chains, q: torch.Tensor, gravity: torch.Tensor, tau_c: torch.Tensor, damping: float,
+                    smooth_beta: float | None) -> tuple[torch.Tensor, torch.Tensor]:
+    """``contact_model="wrench"``: w = (J6 J6^T + lambda^2 I)^-1 J6 tau_c per frame (J6: both feet's 6D sole
+    Jacobians, 12 x 29), f = clamp(up^T F_foot) (B, 2) [N]; also J_n (B, 2, 29), the vertical rows. Plain torch
+    (Cholesky without error checks: no host sync, capturable); gradients flow to tau_c (J depends on q only and is
+    not differentiated, as J_n is not)."""
+    from quietwalk_warp.kernels.contact_jacobian import foot_wrench_jacobian_torch
+
+    with torch.no_grad():
+        J6, up = foot_wrench_jacobian_torch(chains, q.detach(), gravity.detach())
+        B, n = tau_c.shape
+        rows = J6.reshape(B, 12, n).to(tau_c.dtype)
+        eye = torch.eye(12, dtype=tau_c.dtype, device=tau_c.device)
+        chol = torch.linalg.cholesky_ex(rows @ rows.transpose(1, 2) + damping**2 * eye)[0]
+    wrench = torch.cholesky_solve((rows @ tau_c[..., None]), chol)[..., 0].reshape(B, 2, 6)
+    raw = (wrench[..., :3] * up[:, None].to(tau_c.dtype)).sum(-1)
+    force = torch.nn.functional.softplus(raw, beta=smooth_beta) if smooth_beta else raw.clamp_min(0.0)
+    return force, torch.einsum("bfrn,br->bfn", J6[:, :, :3], up).to(tau_c.dtype)
