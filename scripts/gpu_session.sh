@@ -66,15 +66,21 @@ case "$mode" in
     # GRF_NAME=grf_tau GRF_CONFIG=/tmp/data/mass_prior_tau.json: the torque-aware variant, beside the default one
     secs=${2:-540}
     name=${GRF_NAME:-grf}
-    [ -f /tmp/data/grf_sim_v1.h5 ] || { cat /tmp/data/sim.part* > /tmp/data/sim.tmp && mv /tmp/data/sim.tmp /tmp/data/grf_sim_v1.h5; }
+    [ -n "${GRF_DATA:-}" ] || [ -f /tmp/data/grf_sim_v1.h5 ] || { cat /tmp/data/sim.part* > /tmp/data/sim.tmp && mv /tmp/data/sim.tmp /tmp/data/grf_sim_v1.h5; }
     # grf_walk_v2.h5 (walking of the 1,202-iteration D1; carry .gpu/w2) joins when present
     walk2=$([ -f /tmp/data/grf_walk_v2.h5 ] && echo /tmp/data/grf_walk_v2.h5)
     # grf_walk_v3.h5 (walking of the 2,087-iteration D1; carry .gpu/w3) likewise
     walk3=$([ -f /tmp/data/grf_walk_v3.h5 ] && echo /tmp/data/grf_walk_v3.h5)
     # grf_walk_v5.h5 (walking of the 2,724-iteration D1; carry .gpu/w5, 62 MiB, alone) likewise
     walk5=$([ -f /tmp/data/grf_walk_v5.h5 ] && echo /tmp/data/grf_walk_v5.h5)
-    timeout "$secs" python -m quietwalk_warp.cli train-grf /tmp/data/grf_sim_v1.h5 /tmp/data/grf_walk_v1.h5 $walk2 $walk3 $walk5 \
-      --out "/tmp/qw/$name" --epochs 200 --batch-size 1024 --steps-per-epoch 100 --lr-decay-epochs ${GRF_DECAY:-50} \
+    # GRF_DATA="/tmp/data/grf_walk_v4.h5 /tmp/data/grf_walk_v5.h5 /tmp/data/grf_walk_v6.h5": only these files (the ones
+    # that hold tau_mean and imu_acc, for GRF_CONFIG=/tmp/data/mass_prior_taumean_imu[_wrench].json; carries .gpu/w4,
+    # .gpu/w5, .gpu/w6), e.g. GRF_NAME=grf_imu_wrench GRF_EPOCHS=200
+    # a fresh machine: continue from a run carried back in the repo (.gpu/grf/NAME/last.pt, from $OUT/NAME)
+    if [ ! -f "/tmp/qw/$name/last.pt" ] && [ -f ".gpu/grf/$name/last.pt" ]; then mkdir -p "/tmp/qw/$name" && cp .gpu/grf/$name/* "/tmp/qw/$name/"; fi
+    files=${GRF_DATA:-"/tmp/data/grf_sim_v1.h5 /tmp/data/grf_walk_v1.h5 $walk2 $walk3 $walk5"}
+    timeout "$secs" python -m quietwalk_warp.cli train-grf $files \
+      --out "/tmp/qw/$name" --epochs ${GRF_EPOCHS:-200} --batch-size 1024 --steps-per-epoch 100 --lr-decay-epochs ${GRF_DECAY:-50} \
       --config "${GRF_CONFIG:-/tmp/data/mass_prior.json}" --device cuda:0 2>&1 | grep -v "^Module" | tail -30
     mkdir -p "$OUT/$name" && cp /tmp/qw/$name/*.json /tmp/qw/$name/best.pt /tmp/qw/$name/last.pt "$OUT/$name/" 2>/dev/null
     ;;
