@@ -306,15 +306,16 @@ def test_compiled_predictor_cuda_graph_matches_eager(trained_cuda):
     torch.testing.assert_close(compiled.predict(buffer), eager.predict(buffer), rtol=1e-4, atol=1e-3)
 
 
-@pytest.mark.parametrize("inputs", [{"torque_input": True}, {"extra_inputs": ("tau_mean", "imu_acc")}],
-                         ids=["tau", "tau_mean+imu_acc"])
+@pytest.mark.parametrize("inputs", [{"torque_input": True}, {"extra_inputs": ("tau_mean", "imu_acc")},
+                                    {"extra_inputs": ("tau_mean", "imu_acc"), "contact_model": "wrench"}],
+                         ids=["tau", "tau_mean+imu_acc", "tau_mean+imu_acc+wrench"])
 def test_input_aware_model_trains_and_plugs_into_the_env(dataset_path, tmp_path, inputs):
     """torque_input / extra_inputs: the Sequence-Net reads [features, tau] (122 per frame) or [features, tau_mean,
     imu_acc] (125); training beats a mean predictor on the held-out sessions, windows without the field are refused by
     name, and the env provider concatenates the histories."""
     out = tmp_path / "inputs"
     model_cfg = GRFModelConfig(**TINY_MODEL, **inputs)
-    width = {"tau": 122, "tau_mean+imu_acc": 125}["tau" if "torque_input" in inputs else "tau_mean+imu_acc"]
+    width = 122 if "torque_input" in inputs else 125
     assert model_cfg.num_features == width
     train_grf(dataset_path, out, _config(model=model_cfg), log=None)
     result = evaluate_checkpoint(out / "best.pt", dataset_path, target="grf")
