@@ -16,8 +16,8 @@ def _add_demo(sub) -> None:
     p.add_argument("--command", type=float, nargs=3, default=(1.0, 0.0, 0.0), metavar=("VX", "VY", "WZ"),
                    help="velocity command for the policy (default 1.0 0 0)")  # fmt: skip
     p.add_argument("--grf-model", default=None,
-                   help="GRF PINN checkpoint, or a shipped one: c1 (default; the paper's inputs) or c1_tau "
-                   "(torque-aware)")
+                   help="GRF PINN checkpoint, or a shipped one: c1 (default; the paper's inputs), c1_tau "
+                   "(torque-aware) or c1_imu (step-mean torques + accelerometer, foot-wrench contact)")
     p.add_argument("--no-html", action="store_true", help="skip the meshcat HTML recording")
     from .viz.commands import add_viewer_arguments
 
@@ -49,7 +49,7 @@ def _add_bench(sub) -> None:
                    "grf_every_substep=false (repeatable; VALUE is read as JSON, else as a string)")
     p.add_argument("--grf-compile", action="store_true",
                    help="bench grf: torch.compile the predictor's forward before the CUDA-graph capture")
-    p.add_argument("--grf-model", default=None, help="bench grf: checkpoint, or shipped c1 (default) / c1_tau")
+    p.add_argument("--grf-model", default=None, help="bench grf: checkpoint, or shipped c1 (default) / c1_tau / c1_imu")
 
     def run(args):
         from . import bench

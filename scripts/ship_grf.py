@@ -86,7 +86,8 @@ def main() -> None:
     meta = {
         "model": f"GRF PINN, configuration C1 (full loss"
         + (f" + rigid-body mass prior, weight {weights['mass']}" if weights.get("mass") else "")
-        + f"), inputs: {inputs}",
+        + f", smoothness weight {weights.get('smooth')}), inputs: {inputs}"
+        + f", contact model: {model_cfg.get('contact_model', 'vertical')}",
         "file": f"{args.name}.pt",
         "git_revision_at_training": ck.get("git"),  # of the epoch that wrote best.pt
         "git_revision_at_shipping": subprocess.check_output(["git", "rev-parse", "HEAD"], text=True).strip(),

@@ -46,3 +46,14 @@ def test_shipped_grf_pinn_follows_the_shipped_policys_gait(tmp_path):
     assert main(["demo", "--num-envs", "4", "--seconds", "4", "--no-html", "--out", str(out)]) == 0
     pred = json.loads((out / "metrics.json").read_text())["grf_predictor"]
     assert pred["left"]["r2"] > 0.85 and pred["right"]["r2"] > 0.85, pred
+
+
+def test_imu_grf_pinn_reads_step_mean_torques_and_the_accelerometer():
+    predictor = GRFPredictor.from_checkpoint(MODELS / "grf_pinn_c1_imu.pt", "cpu")
+    config = predictor.model.config
+    assert config.extra_inputs == ("tau_mean", "imu_acc") and config.contact_model == "wrench"
+    assert predictor.num_features == 93 + 29 + 3
+    forces = predictor(torch.zeros(3, 6, predictor.num_features))
+    assert forces.shape == (3, 2) and torch.isfinite(forces).all() and (forces >= 0).all()
+    meta = json.loads((MODELS / "grf_pinn_c1_imu.json").read_text())
+    assert meta["metrics_test"]["overall"] and meta["metrics_test_vs_true_grf"] and meta["git_revision_at_shipping"]

@@ -144,7 +144,8 @@ def register(subparsers) -> None:
     p.add_argument("--ablation", action="store_true", help="train C1 full, C2 -grf, C3 -dyn, C4 -swing, C5 -smooth")
     p.add_argument("--device", default="cpu", help="cpu or cuda:N (default cpu)")
     p.add_argument("--no-resume", action="store_true", help="ignore an existing last.pt in --out")
-    p.add_argument("--init", help="warm start from a trained checkpoint (path, run folder, or shipped c1 / c1_tau; "
+    p.add_argument("--init", help="warm start from a trained checkpoint (path, run folder, or shipped c1 / c1_tau / "
+                                  "c1_imu; "
                                   "same model config), e.g. to refresh it on a new policy's data; not with --ablation")
     p.set_defaults(func=_train)
 

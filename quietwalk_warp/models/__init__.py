@@ -5,8 +5,9 @@ from __future__ import annotations
 from pathlib import Path
 
 MODELS = Path(__file__).resolve().parent
-SHIPPED_GRF_MODELS = {"c1": "grf_pinn_c1.pt", "c1_tau": "grf_pinn_c1_tau.pt"}
-"""Short names of the shipped GRF PINNs: c1 (the paper's inputs; the default) and c1_tau (also reads joint torques)."""
+SHIPPED_GRF_MODELS = {"c1": "grf_pinn_c1.pt", "c1_tau": "grf_pinn_c1_tau.pt", "c1_imu": "grf_pinn_c1_imu.pt"}
+"""Short names of the shipped GRF PINNs: c1 (the paper's inputs; the default), c1_tau (also reads the joint torques)
+and c1_imu (also reads the step-mean joint torques and the pelvis accelerometer, projects onto the 6D foot wrench)."""
 
 
 def grf_model_path(name_or_path: str | None) -> Path:

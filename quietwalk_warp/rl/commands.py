@@ -128,7 +128,8 @@ def register(sub) -> None:
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override a config field, e.g. --set env.rewards.impact_alpha=1e-5 --set ppo.learning_rate=5e-4")
     p.add_argument("--grf-predictor", default=None,
-                   help="frozen GRF PINN feeding the impact reward: a checkpoint path or a shipped model (c1, c1_tau)")
+                   help="frozen GRF PINN feeding the impact reward: a checkpoint path or a shipped model "
+                   "(c1, c1_tau, c1_imu)")
     p.add_argument("--grf-compile", action="store_true",
                    help="torch.compile the GRF predictor (fewer, fused kernels; the first step compiles)")
     p.add_argument("--distributed", action="store_true", help="multi-GPU through torchrun (NCCL; gloo on cpu)")
