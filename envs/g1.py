@@ -147,7 +147,8 @@ class G1Env(VecEnv):
         self.episode_sums = z(n, len(self._reward_terms))  # (N, terms): weighted sums over the current episode
         self._make_log()
         self.non_finite_resets = z((), dtype=torch.long)
-        self._termination_log_scale = torch.tensor([1.0 / n, 1.0 / n, 1.0], device=d)  # fall, time_out: shares; non_finite: count
+        # the logged fall and time_out values are shares of the worlds, non_finite a count
+        self._termination_log_scale = torch.tensor([1.0 / n, 1.0 / n, 1.0], device=d)
         self.footwear = list(self.sim.footwear)  # per-world names (set_footwear switches them at reset)
         self.surface = list(self.sim.surface)
         self._sole_drop = torch.as_tensor(self.sim.sole_drop, device=d)
@@ -234,8 +235,8 @@ class G1Env(VecEnv):
         self._update_histories()
         return (*self._observation_tensors(), reward, dones.long(), time_out.float(), self._log_buf.clone())
 
-    def _package(self, policy, privileged, reward, dones, time_outs, log) -> tuple[TensorDict, torch.Tensor, torch.Tensor, dict]:
-        """The rsl-rl step result of ``_step_tensors``' tensors."""
+    def _package(self, policy, privileged, reward, dones, time_outs, log) -> tuple:
+        """The rsl-rl step result (obs TensorDict, reward, dones, extras) of ``_step_tensors``' tensors."""
         extras = {"time_outs": time_outs, "log": dict(zip(self._log, log.unbind(0)))}
         return self._wrap_observations(policy, privileged), reward, dones, extras
 
@@ -280,7 +281,8 @@ class G1Env(VecEnv):
         self._log[key].copy_(torch.where(count > 0, mean, self._log[key]))
 
     def _log_episodes(self, dones, fell, time_out, non_finite) -> None:
-        terminations = self._log_buf[len(self._reward_terms) : len(self._reward_terms) + 3]  # fall, time_out, non_finite
+        k = len(self._reward_terms)
+        terminations = self._log_buf[k : k + 3]  # fall, time_out, non_finite (the _LOG_KEYS after the reward terms)
         if self.device.type == "cpu" and not bool(dones.any()):  # nothing ended (free to test on the CPU)
             terminations.zero_()
             self._log_contacts()

@@ -20,7 +20,8 @@ def chains():
 def _stance(batch: int, seed: int = 0):
     rng = np.random.default_rng(seed)
     q = torch.as_tensor(np.asarray(DEFAULT_POSE) + rng.uniform(-0.3, 0.3, size=(batch, 29)))
-    g = torch.nn.functional.normalize(torch.as_tensor(rng.normal(size=(batch, 3)) * [0.1, 0.1, 0.0] + [0, 0, -1.0]), dim=1)
+    tilt = torch.as_tensor(rng.normal(size=(batch, 3)) * [0.1, 0.1, 0.0])
+    g = torch.nn.functional.normalize(tilt + torch.tensor([0.0, 0.0, -1.0], dtype=torch.float64), dim=1)
     return rng, q, g
 
 

@@ -111,7 +111,8 @@ class GRFModelConfig:
             if not getattr(self, name) > 0:
                 raise ValueError(f"GRFModelConfig.{name}: must be > 0, got {getattr(self, name)}")
         if self.contact_model not in CONTACT_MODELS:
-            raise ValueError(f"GRFModelConfig.contact_model: must be one of {CONTACT_MODELS}, got {self.contact_model!r}")
+            raise ValueError(f"GRFModelConfig.contact_model: must be one of {CONTACT_MODELS}, "
+                             f"got {self.contact_model!r}")
         if self.sequence_net not in SEQUENCE_NETS:
             raise ValueError(f"GRFModelConfig.sequence_net: must be one of {SEQUENCE_NETS}, got {self.sequence_net!r}")
         if self.dls_damping is not None and not self.dls_damping > 0:
