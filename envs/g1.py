@@ -291,7 +291,7 @@ class G1Env(VecEnv):
         count = dones.sum()
         per_s = self.episode_sums / ep_s.clamp(min=self.dt)[:, None]
         means = torch.sum(torch.where(dones[:, None], per_s, torch.zeros_like(per_s)), dim=0) / count.clamp(min=1)
-        previous = self._log_buf[: len(self._reward_terms)]
+        previous = self._log_buf[:k]
         previous.copy_(torch.where(count > 0, means, previous))
         counts = torch.stack([fell.sum(), time_out.sum(), non_finite.sum()]).float()
         terminations.copy_(counts * self._termination_log_scale)

@@ -1,12 +1,12 @@
 """One CUDA graph for the whole env step: the physics substeps and the torch side (rewards, terminations, resets,
 command resampling, observations), replayed with one launch per policy step.
 
-Without it the torch side is ~200 small ops launched one by one from Python (~4 ms per step at 4,096 worlds on an
-H100, a third of the physics). ``G1Env._step_tensors`` is written for capture: no host sync, every persistent buffer
-written in place, masked (never indexed) resets. The graph is captured by ``torch.cuda.graph`` (torch's private
-memory pool and its RNG bookkeeping for the env's generator); Warp joins that capture as an external one on the same
-stream (``wp.ScopedCapture(external=True)``), and the physics runs its substeps eagerly inside it (a captured Warp
-graph cannot be launched into another capture).
+Without it the torch side is ~200 small ops launched one by one from Python; with it the step measured ~1 % faster
+at 4,096 worlds on an H200 (the ops are cheap once queued; the physics dominates). ``G1Env._step_tensors`` is written
+for capture: no host sync, every persistent buffer written in place, masked (never indexed) resets. The graph is
+captured by ``torch.cuda.graph`` (torch's private memory pool and its RNG bookkeeping for the env's generator); Warp
+joins that capture as an external one on the same stream (``wp.ScopedCapture(external=True)``), and the physics runs
+its substeps eagerly inside it (a captured Warp graph cannot be launched into another capture).
 
 A step runs eagerly instead, and the graph is dropped, when (a) it is the first step, or the configuration read by the
 step changed since the last step (commands, reward weights and parameters, a GRF provider plugged in: the values
