@@ -43,6 +43,30 @@ def _hinge(axis: wp.vec3, anchor: wp.vec3, angle: float):
 
 
 @wp.func
+def chain_walk(
+    foot: int,
+    q: wp.array(dtype=float),
+    q_start: int,
+    body_tf: wp.array2d(dtype=wp.transform),
+    joint_axis: wp.array2d(dtype=wp.vec3),
+    joint_anchor: wp.array2d(dtype=wp.vec3),
+    joint_index: wp.array2d(dtype=int),
+    sole_point: wp.array(dtype=wp.vec3),
+):
+    """Forward kinematics of one leg chain in the pelvis frame: the hinge axes a_k and anchors o_k (rows of two
+    (MAX_CHAIN_LENGTH, 3) matrices, the first chain-length rows used) and the sole point p [m]."""
+    axes = _ChainVectors()
+    anchors = _ChainVectors()
+    tf = wp.transform_identity()
+    for k in range(body_tf.shape[1]):
+        tf = tf * body_tf[foot, k]
+        anchors[k] = wp.transform_point(tf, joint_anchor[foot, k])
+        axes[k] = wp.transform_vector(tf, joint_axis[foot, k])
+        tf = tf * _hinge(joint_axis[foot, k], joint_anchor[foot, k], q[q_start + joint_index[foot, k]])
+    return axes, anchors, wp.transform_point(tf, sole_point[foot])
+
+
+@wp.func
 def _sole_row(
     world: int,
     foot: int,
@@ -57,16 +81,8 @@ def _sole_row(
     J: wp.array3d(dtype=float),
     sole_height: wp.array2d(dtype=float),
 ):
+    axes, anchors, p = chain_walk(foot, q, q_start, body_tf, joint_axis, joint_anchor, joint_index, sole_point)
     chain_length = body_tf.shape[1]
-    axes = _ChainVectors()  # hinge axes a_k and anchors o_k in the pelvis frame
-    anchors = _ChainVectors()
-    tf = wp.transform_identity()
-    for k in range(chain_length):
-        tf = tf * body_tf[foot, k]
-        anchors[k] = wp.transform_point(tf, joint_anchor[foot, k])
-        axes[k] = wp.transform_vector(tf, joint_axis[foot, k])
-        tf = tf * _hinge(joint_axis[foot, k], joint_anchor[foot, k], q[q_start + joint_index[foot, k]])
-    p = wp.transform_point(tf, sole_point[foot])
     for c in range(J.shape[2]):
         J[world, foot, c] = 0.0
     for k in range(chain_length):

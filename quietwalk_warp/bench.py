@@ -209,11 +209,13 @@ def run_bench(device: str, num_envs: list[int], seconds: float = 3.0, what: str 
     if what in ("grf", "all"):
         steps = {r["num_envs"]: r["env_step_ms"] for r in out["results"]}
         out["grf_predictor"] = []
-        for n in num_envs:
-            row = bench_predictor(device, n, seconds, model_path=grf_model, compile=grf_compile)
-            if n in steps:  # the predictor's cost relative to one env step at the same world count
-                row["share_of_env_step"] = round(row["predict_ms"] / steps[n], 4)
-            out["grf_predictor"].append(row)
+        models = [m.strip() for m in grf_model.split(",")] if isinstance(grf_model, str) else [grf_model]
+        for model in models:  # "c1,c1_imu": one row per model and world count
+            for n in num_envs:
+                row = bench_predictor(device, n, seconds, model_path=model, compile=grf_compile)
+                if n in steps:  # the predictor's cost relative to one env step at the same world count
+                    row["share_of_env_step"] = round(row["predict_ms"] / steps[n], 4)
+                out["grf_predictor"].append(row)
     return out
 
 

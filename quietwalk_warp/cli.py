@@ -49,7 +49,9 @@ def _add_bench(sub) -> None:
                    "grf_every_substep=false (repeatable; VALUE is read as JSON, else as a string)")
     p.add_argument("--grf-compile", action="store_true",
                    help="bench grf: torch.compile the predictor's forward before the CUDA-graph capture")
-    p.add_argument("--grf-model", default=None, help="bench grf: checkpoint, or shipped c1 (default) / c1_tau / c1_imu")
+    p.add_argument("--grf-model", default=None,
+                   help="bench grf: checkpoint(s), or shipped c1 (default) / c1_tau / c1_imu; comma-separated for "
+                   "several, e.g. c1,c1_imu")
 
     def run(args):
         from . import bench

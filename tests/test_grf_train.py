@@ -217,6 +217,14 @@ def test_cli_ablation_train_eval_plots(tmp_path, capsys):
     assert "learned M(q) vs newton.eval_mass_matrix" in capsys.readouterr().out
     check = json.loads((tmp_path / "c1.json").read_text())["C1"]["mass_matrix"]
     assert 0 < check["learned_rel_frobenius_mean"] and 0 < check["nominal_rel_frobenius_mean"] < 0.5
+    # --variants: a subset of the configs (parallel processes can share one --out); bad names are refused
+    part = tmp_path / "part"
+    assert run("train-grf", data, "--out", part, "--epochs", 1, "--steps-per-epoch", 1, "--batch-size", 32,
+               "--config", cfg, "--ablation", "--variants", "c3") == 0  # fmt: skip
+    assert sorted(p.name for p in part.iterdir()) == ["C3"]
+    for bad in (["--ablation", "--variants", "C3,C9"], ["--variants", "C3"]):
+        with pytest.raises(ValueError, match="--variants"):
+            run("train-grf", data, "--out", part, "--epochs", 1, "--config", cfg, *bad)
 
 
 def test_predictor_as_env_grf_provider(trained):

@@ -29,10 +29,13 @@ def _train(args: argparse.Namespace) -> int:
         config = replace(config, device=args.device)
     dataset = load_datasets(args.data)
     out = Path(args.out)
+    if args.variants and not args.ablation:
+        raise ValueError("--variants chooses among the ablation configs: use it with --ablation")
     if args.ablation:
         if args.init:
             raise ValueError("--init warm-starts one model; not with --ablation")
-        results = train_ablation(dataset, out, config, resume=not args.no_resume)
+        names = _ablation_names(args.variants)
+        results = train_ablation(dataset, out, config, names=names, resume=not args.no_resume)
         checkpoints = {name: r.best_checkpoint for name, r in results.items()}
     else:
         init = None
@@ -52,6 +55,19 @@ def _train(args: argparse.Namespace) -> int:
         evals = {name: evaluate_checkpoint(ckpt, dataset, device=args.device) for name, ckpt in checkpoints.items()}
         print(format_table(evals))
     return 0
+
+
+def _ablation_names(text: str | None) -> tuple[str, ...]:
+    """``"C2,C3"`` -> ("C2", "C3") (None: all five), validated against ``losses.ABLATIONS``."""
+    from .losses import ABLATIONS
+
+    if not text:
+        return ABLATIONS
+    names = tuple(v.strip().upper() for v in text.split(",") if v.strip())
+    unknown = [v for v in names if v not in ABLATIONS]
+    if unknown or not names:
+        raise ValueError(f"--variants: expected a comma-separated subset of {', '.join(ABLATIONS)}, got {text!r}")
+    return names
 
 
 def _eval(args: argparse.Namespace) -> int:
@@ -142,6 +158,8 @@ def register(subparsers) -> None:
     )
     p.add_argument("--config", default=None, help="JSON file overriding GRFTrainConfig fields (e.g. model, loss)")
     p.add_argument("--ablation", action="store_true", help="train C1 full, C2 -grf, C3 -dyn, C4 -swing, C5 -smooth")
+    p.add_argument("--variants", default=None,
+                   help="with --ablation: only these configs, e.g. C2,C3 (several processes can share one --out)")
     p.add_argument("--device", default="cpu", help="cpu or cuda:N (default cpu)")
     p.add_argument("--no-resume", action="store_true", help="ignore an existing last.pt in --out")
     p.add_argument("--init", help="warm start from a trained checkpoint (path, run folder, or shipped c1 / c1_tau / "

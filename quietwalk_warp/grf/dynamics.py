@@ -175,14 +175,15 @@ class DynamicsKAN(nn.Module):
         self.register_buffer("entry_shift", shift.float())
         self.register_buffer("entry_is_diag", is_diag)
         self.register_buffer("gather_index", flat)
+        self.register_buffer("tril_rows", rows, persistent=False)  # (row, column) of each entry, for the adjoint
+        self.register_buffer("tril_cols", cols, persistent=False)
         self.net = KAN((n, *hidden, self.num_factor_entries), final_init_scale=final_init_scale, **kan_kwargs)
 
     def factor(self, q: torch.Tensor) -> torch.Tensor:
         """Lower-triangular L(q), (B, n, n), positive diagonal."""
         raw = self.net(q) + self.entry_shift
         entries = torch.where(self.entry_is_diag, nn.functional.softplus(raw), raw)
-        padded = torch.cat([entries, entries.new_zeros(entries.shape[:-1] + (1,))], dim=-1)
-        return padded[..., self.gather_index].reshape(*q.shape[:-1], self.n, self.n)
+        return self._entries_to_factor(entries)
 
     def mass_matrix(self, q: torch.Tensor) -> torch.Tensor:
         """M(q) = D (L L^T + eps I) D [kg m^2], (B, n, n). For tests and inspection; training never forms it."""
@@ -198,6 +199,38 @@ class DynamicsKAN(nn.Module):
         return inertial_forces(
             self.factor, q, qd, qdd, scale=self.scale.to(q.dtype), eps=self.eps, create_graph=create_graph
         )
+
+    @property
+    def has_closed_form(self) -> bool:
+        """Whether :meth:`forward_closed_form` applies (cubic KAN splines)."""
+        return all(layer.spline_order == 3 for layer in self.net.layers)
+
+    def _entries_to_factor(self, entries: torch.Tensor) -> torch.Tensor:
+        padded = torch.cat([entries, entries.new_zeros(entries.shape[:-1] + (1,))], dim=-1)
+        return padded[..., self.gather_index].reshape(*entries.shape[:-1], self.n, self.n)
+
+    def forward_closed_form(self, q: torch.Tensor, qd: torch.Tensor, qdd: torch.Tensor) -> tuple[torch.Tensor,
+                                                                                                 torch.Tensor]:
+        """(M qdd, C qd) [N m], each (B, n), as :meth:`forward` but with the derivatives taken in closed form (the
+        KAN's tangent along qd for Ldot, its adjoint for dT/dq) instead of ``torch.func.jvp`` + autograd: a third of
+        the kernels, no autograd graph, ``torch.compile``-friendly. Inference only (no gradients to q or the
+        parameters through the derivatives)."""
+        raw, tape = self.net.forward_and_tape(q)
+        raw = raw + self.entry_shift
+        # d entries / d raw: sigmoid on the (softplus) diagonal, 1 elsewhere
+        entry_slope = torch.where(self.entry_is_diag, torch.sigmoid(raw), torch.ones_like(raw))
+        factor = self._entries_to_factor(torch.where(self.entry_is_diag, nn.functional.softplus(raw), raw))
+        factor_dot = self._entries_to_factor(entry_slope * self.net.tangent(tape, qd))
+        scale = self.scale.to(q.dtype)
+        w, a = qd * scale, qdd * scale
+        u = _batched_rmatvec(factor, w)  # L^T S qd
+        u_dot = _batched_rmatvec(factor_dot, w)
+        m_dot_qd = (_batched_matvec(factor_dot, u) + _batched_matvec(factor, u_dot)) * scale
+        m_qdd = (_batched_matvec(factor, _batched_rmatvec(factor, a)) + self.eps * a) * scale
+        # T = 1/2 |u|^2: dT/dL_ij = w_i u_j on the lower triangle, then back through the entries and the KAN
+        entries_bar = w[:, self.tril_rows] * u[:, self.tril_cols] * entry_slope
+        d_kinetic_dq = self.net.adjoint(tape, entries_bar)
+        return m_qdd, m_dot_qd - d_kinetic_dq
 
 
 class PotentialKAN(nn.Module):
@@ -238,3 +271,9 @@ class PotentialKAN(nn.Module):
                 q = q.detach().requires_grad_(True)
             (g,) = torch.autograd.grad(self.potential(q, gravity).sum(), q, create_graph=create_graph)
         return g
+
+    def forward_closed_form(self, q: torch.Tensor, gravity: torch.Tensor) -> torch.Tensor:
+        """G = dV/dq [N m] (B, n) by the KAN's closed-form adjoint (no autograd; inference only, cubic splines)."""
+        _, tape = self.net.forward_and_tape(torch.cat([q, gravity], dim=-1))
+        y_bar = torch.full((q.shape[0], 1), self.potential_scale, dtype=q.dtype, device=q.device)
+        return self.net.adjoint(tape, y_bar)[:, : self.n]

@@ -72,6 +72,27 @@ def uniform_cubic_bases(x: torch.Tensor, lo: float, h: float, num_bases: int,
     return (a * a * a - 4.0 * (b * b * b)) * (1.0 / 6.0)
 
 
+def uniform_cubic_bases_and_slopes(x: torch.Tensor, lo: float, h: float, num_bases: int,
+                                   basis_index: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor]:
+    """:func:`uniform_cubic_bases` and their derivatives dB_j/dx, each (..., num_bases), in closed form (no
+    autograd): dB/ds = -(2 - s)_+^2 / 2 + 2 (1 - s)_+^2 and ds/dx = sign(t) / h."""
+    j = basis_index if basis_index is not None else torch.arange(num_bases, dtype=x.dtype, device=x.device)
+    t = (x.unsqueeze(-1) - lo) / h + 1.0 - j
+    negative = t < 0.0
+    s = torch.where(negative, -t, t)
+    a = (2.0 - s).clamp_min(0.0)
+    b = (1.0 - s).clamp_min(0.0)
+    bases = (a * a * a - 4.0 * (b * b * b)) * (1.0 / 6.0)
+    slope = (2.0 * (b * b) - 0.5 * (a * a)) * (1.0 / h)
+    return bases, torch.where(negative, -slope, slope)
+
+
+def _silu_and_slope(x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """silu(x) = x sigmoid(x) and its derivative sigmoid(x) (1 + x (1 - sigmoid(x)))."""
+    sig = torch.sigmoid(x)
+    return x * sig, sig * (1.0 + x * (1.0 - sig))
+
+
 class KANLayer(nn.Module):
     """One KAN layer: ``in_features`` -> ``out_features`` through learnable per-edge functions.
 
@@ -141,6 +162,33 @@ class KANLayer(nn.Module):
         spline = self.bases(x2).reshape(x2.shape[0], -1) @ self.spline_weight.reshape(self.out_features, -1).t()
         return (base + spline).reshape(*lead, self.out_features)
 
+    def forward_with_slopes(self, x: torch.Tensor) -> tuple[torch.Tensor, tuple[torch.Tensor, torch.Tensor]]:
+        """(B, in) -> output (B, out) and the local slopes (silu'(x) (B, in), dB/dx (B, in, nb)) that
+        :meth:`tangent` and :meth:`adjoint` use (cubic splines only)."""
+        if self.spline_order != 3:
+            raise ValueError("KANLayer.forward_with_slopes: closed-form slopes need spline_order=3")
+        lo, hi = self.grid_range
+        j = self.basis_index if self.basis_index.dtype == x.dtype else None
+        bases, bases_slope = uniform_cubic_bases_and_slopes(x, lo, (hi - lo) / self.grid_size, self.num_bases, j)
+        silu, silu_slope = _silu_and_slope(x)
+        y = nn.functional.linear(silu, self.base_weight) + bases.reshape(x.shape[0], -1) @ self._spline_matrix().t()
+        return y, (silu_slope, bases_slope)
+
+    def tangent(self, slopes: tuple[torch.Tensor, torch.Tensor], x_dot: torch.Tensor) -> torch.Tensor:
+        """Forward-mode derivative: d(output) (B, out) along an input direction ``x_dot`` (B, in)."""
+        silu_slope, bases_slope = slopes
+        spline = (bases_slope * x_dot.unsqueeze(-1)).reshape(x_dot.shape[0], -1) @ self._spline_matrix().t()
+        return nn.functional.linear(silu_slope * x_dot, self.base_weight) + spline
+
+    def adjoint(self, slopes: tuple[torch.Tensor, torch.Tensor], y_bar: torch.Tensor) -> torch.Tensor:
+        """Reverse-mode derivative: y_bar^T d(output)/d(input), (B, in), for output weights ``y_bar`` (B, out)."""
+        silu_slope, bases_slope = slopes
+        spline_bar = (y_bar @ self._spline_matrix()).reshape(bases_slope.shape)
+        return silu_slope * (y_bar @ self.base_weight) + (bases_slope * spline_bar).sum(-1)
+
+    def _spline_matrix(self) -> torch.Tensor:
+        return self.spline_weight.reshape(self.out_features, -1)
+
     def extra_repr(self) -> str:
         return (
             f"in_features={self.in_features}, out_features={self.out_features}, grid_size={self.grid_size}, "
@@ -181,6 +229,42 @@ class KAN(nn.Module):
         self.input_shift.copy_(mean)
         self.input_scale.copy_(std.clamp_min(min_std))
 
+    def forward_and_tape(self, x: torch.Tensor) -> tuple[torch.Tensor, list]:
+        """The forward pass (B, widths[0]) -> (B, widths[-1]) keeping what :meth:`tangent` and :meth:`adjoint` need
+        (the layers' local slopes, the LayerNorms' outputs and scales): closed-form derivatives without autograd,
+        for inference (cubic splines only; no parameter gradients flow through the tape's derivatives)."""
+        h = (x - self.input_shift) / self.input_scale
+        tape = []
+        for i, layer in enumerate(self.layers):
+            norm = None
+            if i > 0:
+                eps = self.norms[i - 1].eps
+                centred = h - h.mean(-1, keepdim=True)
+                inv_std = torch.rsqrt((centred * centred).mean(-1, keepdim=True) + eps)
+                h = centred * inv_std
+                norm = (h, inv_std)
+            h, slopes = layer.forward_with_slopes(h)
+            tape.append((norm, slopes))
+        return h, tape
+
+    def tangent(self, tape: list, x_dot: torch.Tensor) -> torch.Tensor:
+        """d(output) (B, widths[-1]) along the input direction ``x_dot`` (B, widths[0]) (forward mode)."""
+        h_dot = x_dot / self.input_scale
+        for layer, (norm, slopes) in zip(self.layers, tape, strict=True):
+            if norm is not None:
+                h_dot = _layer_norm_derivative(norm, h_dot)
+            h_dot = layer.tangent(slopes, h_dot)
+        return h_dot
+
+    def adjoint(self, tape: list, y_bar: torch.Tensor) -> torch.Tensor:
+        """y_bar^T d(output)/d(input) (B, widths[0]) for output weights ``y_bar`` (B, widths[-1]) (reverse mode)."""
+        h_bar = y_bar
+        for layer, (norm, slopes) in zip(reversed(self.layers), reversed(tape), strict=True):
+            h_bar = layer.adjoint(slopes, h_bar)
+            if norm is not None:
+                h_bar = _layer_norm_derivative(norm, h_bar)  # the LayerNorm's Jacobian is symmetric
+        return h_bar / self.input_scale
+
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         """Map (..., widths[0]) -> (..., widths[-1])."""
         h = (x - self.input_shift) / self.input_scale
@@ -189,3 +273,10 @@ class KAN(nn.Module):
                 h = self.norms[i - 1](h)
             h = layer(h)
         return h
+
+
+def _layer_norm_derivative(norm: tuple[torch.Tensor, torch.Tensor], v: torch.Tensor) -> torch.Tensor:
+    """The Jacobian of a LayerNorm without affine at its output n with 1/sigma ``inv_std`` applied to v (B, d):
+    (v - mean(v) - n mean(n v)) / sigma; the matrix is symmetric, so this serves forward and reverse mode."""
+    n, inv_std = norm
+    return (v - v.mean(-1, keepdim=True) - n * (n * v).mean(-1, keepdim=True)) * inv_std

@@ -254,14 +254,25 @@ class GRFPINN(nn.Module):
     @torch.compiler.disable  # Warp kernels (and their lazily built numpy -> wp.array tables) stay out of dynamo
     def contact_jacobian(self, q: torch.Tensor, gravity: torch.Tensor) -> torch.Tensor:
         """J_n (B, 2, 29) [m/rad] from q (B, 29) and projected gravity (B, 3); float32, no gradient."""
-        device = str(q.device) if q.device.type == "cpu" else f"cuda:{q.device.index or 0}"
-        if self._contact_jacobian is None or self._contact_jacobian.device != device:
-            from quietwalk_warp.kernels.contact_jacobian import ContactJacobian
-
-            self._contact_jacobian = ContactJacobian(self._foot_chains(), device, num_joints=NUM_JOINTS)
         q32 = q.detach().to(torch.float32).contiguous()
         g32 = gravity.detach().to(torch.float32).contiguous()
-        return self._contact_jacobian.from_proprio(q32, g32)[0].to(q.dtype)
+        return self._jacobian_kernels(q.device).from_proprio(q32, g32)[0].to(q.dtype)
+
+    @torch.compiler.disable
+    def wrench_projection(self, q: torch.Tensor, gravity: torch.Tensor, tau_c: torch.Tensor):
+        """``contact_model="wrench"`` without gradients: the fused Warp kernel (``kernels.wrench_dls``), hard clamp;
+        (f (B, 2) [N], J_n (B, 2, 29)) from float32 q (B, 29), projected gravity (B, 3) and tau_c (B, 29)."""
+        return self._jacobian_kernels(q.device).project(
+            q.detach().contiguous(), gravity.detach().contiguous(), tau_c.detach().contiguous(), self.dls_damping
+        )
+
+    def _jacobian_kernels(self, torch_device: torch.device):
+        device = "cpu" if torch_device.type == "cpu" else f"cuda:{torch_device.index or 0}"
+        if self._contact_jacobian is None or self._contact_jacobian.device != device:
+            from quietwalk_warp.kernels.wrench_dls import WrenchDLS
+
+            self._contact_jacobian = WrenchDLS(self._foot_chains(), device, num_joints=NUM_JOINTS)
+        return self._contact_jacobian
 
     @torch.no_grad()
     def calibrate_damping(self, features: torch.Tensor, fraction: float = 0.1) -> float:
@@ -292,6 +303,8 @@ class GRFPINN(nn.Module):
             fields = ", ".join(self.config.feature_fields)
             raise ValueError(f"GRFPINN: features must be (B, H, {self.num_features}) ({fields}), "
                              f"got {tuple(features.shape)}")
+        # without autograd (the frozen predictor, evaluation): derivatives in closed form, fused Warp projections
+        inference = not torch.is_grad_enabled() and self.dynamics.has_closed_form
         if create_graph is None:
             create_graph = torch.is_grad_enabled()
         if smooth is None:
@@ -306,11 +319,17 @@ class GRFPINN(nn.Module):
         flat = frames.reshape(B * Hp, self.num_features)
         q, qd, qdd = (flat[:, FEATURE_SLICES[k]] for k in ("q", "qd", "qdd"))
         gravity = flat[:, FEATURE_SLICES["projected_gravity"]]
-        m_qdd, c_qd = self.dynamics(q, qd, qdd, create_graph=create_graph)
-        g_force = self.potential(q, gravity, create_graph=create_graph)
+        if inference:
+            m_qdd, c_qd = self.dynamics.forward_closed_form(q, qd, qdd)
+            g_force = self.potential.forward_closed_form(q, gravity)
+        else:
+            m_qdd, c_qd = self.dynamics(q, qd, qdd, create_graph=create_graph)
+            g_force = self.potential(q, gravity, create_graph=create_graph)
         tau_c = m_qdd + c_qd + g_force - tau_eff.reshape(B * Hp, NUM_JOINTS)
         beta = self.config.train_smooth_beta if smooth else None
-        if self.config.contact_model == "wrench":
+        if self.config.contact_model == "wrench" and inference and beta is None and q.dtype == torch.float32:
+            force, jacobian = self.wrench_projection(q, gravity, tau_c)
+        elif self.config.contact_model == "wrench":
             force, jacobian = _wrench_project(self._foot_chains(), q, gravity, tau_c, self.dls_damping, beta)
         else:
             jacobian = self.contact_jacobian(q, gravity)
