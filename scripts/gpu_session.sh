@@ -8,6 +8,7 @@
 #   bash scripts/gpu_session.sh train SECONDS    # one resumable D1 training piece -> $OUT (light checkpoint, export)
 #   bash scripts/gpu_session.sh sweep            # raw vs env at 4,096 worlds under several solver settings
 #   bash scripts/gpu_session.sh grf SECONDS      # GRF PINN training piece on the GPU (datasets staged in /tmp/data)
+#   bash scripts/gpu_session.sh grfab SECONDS    # the C1-C5 ablation (five processes) + a warm-started long run, at once
 #   bash scripts/gpu_session.sh cache            # the Warp kernel cache (ours included) -> $OUT, for the next prepare.sh
 #   bash scripts/gpu_session.sh grfc             # the GRF predictor with torch.compile + CUDA graph
 #   bash scripts/gpu_session.sh profile          # the env step's torch ops and their device times at 4,096 worlds
@@ -25,7 +26,7 @@ case "$mode" in
     python -c "import warp, newton, mujoco, mujoco_warp, torch; print('warp', warp.__version__, 'newton', newton.__version__, 'mujoco', mujoco.__version__, 'torch', torch.__version__, torch.version.cuda)"
     timeout "${TEST_TIMEOUT:-200}" python -m pytest -q -p no:cacheprovider -k "cuda and not cpu_equals and not cpu_device" \
       tests/test_env.py tests/test_kernels_dls.py tests/test_kernels_contact_jacobian.py tests/test_kernels_impact.py \
-      tests/test_kernels_capture.py tests/test_grf_train.py tests/test_env_step_graph.py 2>&1 | tee "$OUT/cuda_tests.txt" | tail -25
+      tests/test_kernels_capture.py tests/test_grf_train.py tests/test_env_step_graph.py tests/test_grf_closed_form.py 2>&1 | tee "$OUT/cuda_tests.txt" | tail -25
     ;;
   finish)
     CK="$RUN/checkpoint.pt"
@@ -83,6 +84,34 @@ case "$mode" in
       --out "/tmp/qw/$name" --epochs ${GRF_EPOCHS:-200} --batch-size 1024 --steps-per-epoch 100 --lr-decay-epochs ${GRF_DECAY:-50} \
       --config "${GRF_CONFIG:-/tmp/data/mass_prior.json}" --device cuda:0 2>&1 | grep -v "^Module" | tail -30
     mkdir -p "$OUT/$name" && cp /tmp/qw/$name/*.json /tmp/qw/$name/best.pt /tmp/qw/$name/last.pt "$OUT/$name/" 2>/dev/null
+    ;;
+  grfab)
+    # the Table I ablation of GRF_CONFIG (C1..C5, one process each, same seed and data) and, beside it, GRF_LONG
+    # (a warm start of GRF_INIT for GRF_LONG_EPOCHS), all resumable; GRF_DATA as for grf (default: v4 + v5 + v6)
+    secs=${2:-520}
+    files=${GRF_DATA:-"/tmp/data/grf_walk_v4.h5 /tmp/data/grf_walk_v5.h5 /tmp/data/grf_walk_v6.h5"}
+    cfg=${GRF_CONFIG:-/tmp/data/mass_prior_taumean_imu_wrench_s001.json}
+    ab=${GRF_AB:-grf_ablation_imu}
+    long=${GRF_LONG:-grf_imu_long}
+    for name in "$ab" "$long"; do
+      if [ ! -d "/tmp/qw/$name" ] && [ -d ".gpu/grf/$name" ]; then mkdir -p /tmp/qw && cp -r ".gpu/grf/$name" "/tmp/qw/$name"; fi
+    done
+    common="--batch-size 1024 --config $cfg --device cuda:0"
+    for v in C1 C2 C3 C4 C5; do
+      OMP_NUM_THREADS=2 timeout "$secs" python -m quietwalk_warp.cli train-grf $files --out "/tmp/qw/$ab" --ablation \
+        --variants $v --epochs ${GRF_AB_EPOCHS:-30} --steps-per-epoch ${GRF_AB_STEPS:-50} --lr-decay-epochs 10 $common \
+        > "/tmp/qw/ab_$v.log" 2>&1 &
+    done
+    OMP_NUM_THREADS=2 timeout "$secs" python -m quietwalk_warp.cli train-grf $files --out "/tmp/qw/$long" \
+      --init ${GRF_INIT:-c1_imu} --lr ${GRF_LONG_LR:-5e-4} --epochs ${GRF_LONG_EPOCHS:-30} --steps-per-epoch 100 \
+      --lr-decay-epochs ${GRF_LONG_DECAY:-25} $common > /tmp/qw/long.log 2>&1 &
+    wait
+    for f in /tmp/qw/ab_*.log /tmp/qw/long.log; do echo "== $f"; grep -v "^Module" "$f" | grep -i "epoch\|error\|Traceback" | tail -3; done
+    mkdir -p "$OUT/grf"
+    for name in "$ab" "$long"; do
+      (cd /tmp/qw && find "$name" \( -name "*.json" -o -name best.pt -o -name last.pt \) | tar cf - -T - | tar xf - -C "$OUT/grf")
+    done
+    cp /tmp/qw/ab_*.log /tmp/qw/long.log "$OUT/grf/" 2>/dev/null
     ;;
   profile)
     python -m quietwalk_warp.cli bench profile --device cuda:0 --num-envs "${COUNTS:-4096}" --profile-steps 20 \
