@@ -75,16 +75,15 @@ def uniform_cubic_bases(x: torch.Tensor, lo: float, h: float, num_bases: int,
 def uniform_cubic_bases_and_slopes(x: torch.Tensor, lo: float, h: float, num_bases: int,
                                    basis_index: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor]:
     """:func:`uniform_cubic_bases` and their derivatives dB_j/dx, each (..., num_bases), in closed form (no
-    autograd): dB/ds = -(2 - s)_+^2 / 2 + 2 (1 - s)_+^2 and ds/dx = sign(t) / h."""
+    autograd): dB/ds = -(2 - s)_+^2 / 2 + 2 (1 - s)_+^2 and ds/dx = sign(t) / h (dB/ds is 0 at s = 0, so sign(0) = 0
+    is exact; written with abs/sign, not a ``where`` on the sign, which Triton 3 failed to compile when fused)."""
     j = basis_index if basis_index is not None else torch.arange(num_bases, dtype=x.dtype, device=x.device)
     t = (x.unsqueeze(-1) - lo) / h + 1.0 - j
-    negative = t < 0.0
-    s = torch.where(negative, -t, t)
+    s = t.abs()
     a = (2.0 - s).clamp_min(0.0)
     b = (1.0 - s).clamp_min(0.0)
     bases = (a * a * a - 4.0 * (b * b * b)) * (1.0 / 6.0)
-    slope = (2.0 * (b * b) - 0.5 * (a * a)) * (1.0 / h)
-    return bases, torch.where(negative, -slope, slope)
+    return bases, torch.sign(t) * ((2.0 * (b * b) - 0.5 * (a * a)) * (1.0 / h))
 
 
 def _silu_and_slope(x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
