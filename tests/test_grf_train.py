@@ -290,6 +290,27 @@ def test_predictor_cuda_graph_matches_eager(trained_cuda):
     torch.testing.assert_close(copying.predict(frozen2), eager.predict(buffer + 0.01), rtol=1e-4, atol=1e-3)
 
 
+def test_predictor_falls_back_to_eager_when_compiling_fails(trained, monkeypatch):
+    """A torch.compile failure (a Triton bug on one toolchain, session 8) warns and runs eagerly; it never stops."""
+    out, _ = trained
+
+    def broken(fn, **kwargs):
+        def compiled(*args):
+            raise RuntimeError("PassManager::run failed\nmore detail")
+        return compiled
+
+    eager = GRFPredictor.from_checkpoint(out, "cpu")
+    monkeypatch.setattr(torch, "compile", broken)
+    fallback = GRFPredictor.from_checkpoint(out, "cpu", compile=True)
+    history = torch.randn(8, 6, 93, generator=torch.Generator().manual_seed(4)) * 0.1
+    history[..., 90:93] = torch.tensor([0.0, 0.0, -1.0])
+    with pytest.warns(RuntimeWarning, match="torch.compile failed.*PassManager"):
+        got = fallback.predict(history)
+    assert not fallback.compile
+    torch.testing.assert_close(got, eager.predict(history))
+    torch.testing.assert_close(fallback.predict(history + 0.01), eager.predict(history + 0.01))
+
+
 def test_compiled_predictor_matches_eager(trained):
     """torch.compile of the predictor's forward (graph breaks around the Warp kernels) gives the eager forces."""
     out, _ = trained

@@ -21,6 +21,7 @@ Plugging into the env: ``G1Env(cfg, grf_provider=predictor.grf_provider())``.
 
 from __future__ import annotations
 
+import warnings
 from pathlib import Path
 
 import torch
@@ -41,7 +42,8 @@ class GRFPredictor:
             must then pass that same buffer. False: the graph owns a private input buffer and every call copies.
         warmup: eager iterations before capture (cuBLAS/allocator warm-up on a side stream).
         compile: ``torch.compile`` the forward (fixed shapes; fuses the KAN's small elementwise ops) before the warm-up
-            and the CUDA-graph capture; the first call then takes as long as compiling does.
+            and the CUDA-graph capture; the first call then takes as long as compiling does. If compiling fails, the
+            predictor warns and runs eagerly (``compile`` reads False afterwards).
     """
 
     def __init__(self, model: GRFPINN, *, use_cuda_graph: bool = True, zero_copy: bool = True, warmup: int = 3,
@@ -61,7 +63,8 @@ class GRFPredictor:
         self._static_out: torch.Tensor | None = None
         self._graph = None
         self.compile = bool(compile)
-        self._forward_fn = torch.compile(self._forward, dynamic=False) if self.compile else self._forward
+        self._compiled_forward = torch.compile(self._forward, dynamic=False) if self.compile else None
+        self._compiled_ran = False
 
     @classmethod
     def from_checkpoint(cls, path: str | Path, device: str = "cpu", **kwargs) -> GRFPredictor:
@@ -72,6 +75,24 @@ class GRFPredictor:
     def _forward(self, history: torch.Tensor) -> torch.Tensor:
         with torch.no_grad():
             return self.model(history, last_only=True, smooth=False, create_graph=False).force[:, 0]
+
+    def _forward_fn(self, history: torch.Tensor) -> torch.Tensor:
+        """The compiled forward if ``compile`` (falling back to eager, with a warning, if compiling fails: a
+        torch.compile / Triton failure on some toolchain must not stop training), else the eager one."""
+        if self._compiled_forward is None:
+            return self._forward(history)
+        try:
+            out = self._compiled_forward(history)
+        except Exception as e:  # dynamo / inductor / triton errors have no common base class
+            if self._compiled_ran:
+                raise
+            first_line = (str(e).strip().splitlines() or [""])[0][:300]
+            warnings.warn(f"GRFPredictor: torch.compile failed ({type(e).__name__}: {first_line}); "
+                          "running the forward eagerly instead", RuntimeWarning, stacklevel=3)  # fmt: skip
+            self._compiled_forward, self.compile = None, False
+            return self._forward(history)
+        self._compiled_ran = True
+        return out
 
     def _check(self, history: torch.Tensor) -> None:
         if not isinstance(history, torch.Tensor):
