@@ -102,7 +102,8 @@ def main() -> int:
     torch_side = {k: round(v - kernels["physics"].get(k, 0.0), 1) for k, v in kernels["env_step_eager"].items()
                   if v - kernels["physics"].get(k, 0.0) > 2.0}  # fmt: skip
     result["step_minus_physics_us"] = dict(sorted(torch_side.items(), key=lambda kv: -kv[1])[:30])
-    result["top_raw_us"] = dict(sorted(((k, round(v, 1)) for k, v in kernels["raw"].items()), key=lambda kv: -kv[1])[:25])
+    top_raw = sorted(((k, round(v, 1)) for k, v in kernels["raw"].items()), key=lambda kv: -kv[1])
+    result["top_raw_us"] = dict(top_raw[:25])
     text = json.dumps(result, indent=1)
     print(text)
     if args.json:

@@ -78,12 +78,13 @@ def uniform_cubic_bases_and_slopes(x: torch.Tensor, lo: float, h: float, num_bas
     autograd): dB/ds = -(2 - s)_+^2 / 2 + 2 (1 - s)_+^2 and ds/dx = sign(t) / h (dB/ds is 0 at s = 0, so sign(0) = 0
     is exact; written with abs/sign, not a ``where`` on the sign, which Triton 3 failed to compile when fused)."""
     j = basis_index if basis_index is not None else torch.arange(num_bases, dtype=x.dtype, device=x.device)
-    t = (x.unsqueeze(-1) - lo) / h + 1.0 - j
+    t = x.unsqueeze(-1) * (1.0 / h) - (j + (lo / h - 1.0))  # (x - lo) / h + 1 - j, in as few kernels as it takes
     s = t.abs()
     a = (2.0 - s).clamp_min(0.0)
     b = (1.0 - s).clamp_min(0.0)
-    bases = (a * a * a - 4.0 * (b * b * b)) * (1.0 / 6.0)
-    return bases, torch.sign(t) * ((2.0 * (b * b) - 0.5 * (a * a)) * (1.0 / h))
+    a2, b2 = a * a, b * b
+    bases = torch.addcmul(a2 * a, b2, b, value=-4.0) * (1.0 / 6.0)
+    return bases, torch.sign(t) * torch.add(b2, a2, alpha=-0.25) * (2.0 / h)
 
 
 def _silu_and_slope(x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
@@ -162,28 +163,30 @@ class KANLayer(nn.Module):
         return (base + spline).reshape(*lead, self.out_features)
 
     def forward_with_slopes(self, x: torch.Tensor) -> tuple[torch.Tensor, tuple[torch.Tensor, torch.Tensor]]:
-        """(B, in) -> output (B, out) and the local slopes (silu'(x) (B, in), dB/dx (B, in, nb)) that
-        :meth:`tangent` and :meth:`adjoint` use (cubic splines only)."""
+        """(B, in) -> output (B, out) and what :meth:`tangent` and :meth:`adjoint` use (cubic splines only): the local
+        slopes [silu'(x), dB_j/dx] (B, in, nb + 1) and the matching edge weights [w_base, c] (out, in * (nb + 1))."""
         if self.spline_order != 3:
             raise ValueError("KANLayer.forward_with_slopes: closed-form slopes need spline_order=3")
         lo, hi = self.grid_range
         j = self.basis_index if self.basis_index.dtype == x.dtype else None
         bases, bases_slope = uniform_cubic_bases_and_slopes(x, lo, (hi - lo) / self.grid_size, self.num_bases, j)
         silu, silu_slope = _silu_and_slope(x)
-        y = nn.functional.linear(silu, self.base_weight) + bases.reshape(x.shape[0], -1) @ self._spline_matrix().t()
-        return y, (silu_slope, bases_slope)
+        y = torch.addmm(nn.functional.linear(silu, self.base_weight), bases.reshape(x.shape[0], -1),
+                        self._spline_matrix().t())  # fmt: skip
+        # the SiLU path as one more "basis": slopes (B, in, nb + 1) against weights (out, in * (nb + 1))
+        slopes = torch.cat([silu_slope.unsqueeze(-1), bases_slope], dim=-1)
+        weights = torch.cat([self.base_weight.unsqueeze(-1), self.spline_weight], dim=-1).reshape(self.out_features, -1)
+        return y, (slopes, weights)
 
     def tangent(self, slopes: tuple[torch.Tensor, torch.Tensor], x_dot: torch.Tensor) -> torch.Tensor:
         """Forward-mode derivative: d(output) (B, out) along an input direction ``x_dot`` (B, in)."""
-        silu_slope, bases_slope = slopes
-        spline = (bases_slope * x_dot.unsqueeze(-1)).reshape(x_dot.shape[0], -1) @ self._spline_matrix().t()
-        return nn.functional.linear(silu_slope * x_dot, self.base_weight) + spline
+        local, weights = slopes
+        return (local * x_dot.unsqueeze(-1)).reshape(x_dot.shape[0], -1) @ weights.t()
 
     def adjoint(self, slopes: tuple[torch.Tensor, torch.Tensor], y_bar: torch.Tensor) -> torch.Tensor:
         """Reverse-mode derivative: y_bar^T d(output)/d(input), (B, in), for output weights ``y_bar`` (B, out)."""
-        silu_slope, bases_slope = slopes
-        spline_bar = (y_bar @ self._spline_matrix()).reshape(bases_slope.shape)
-        return silu_slope * (y_bar @ self.base_weight) + (bases_slope * spline_bar).sum(-1)
+        local, weights = slopes
+        return ((y_bar @ weights).reshape(local.shape) * local).sum(-1)
 
     def _spline_matrix(self) -> torch.Tensor:
         return self.spline_weight.reshape(self.out_features, -1)
@@ -236,11 +239,8 @@ class KAN(nn.Module):
         tape = []
         for i, layer in enumerate(self.layers):
             norm = None
-            if i > 0:
-                eps = self.norms[i - 1].eps
-                centred = h - h.mean(-1, keepdim=True)
-                inv_std = torch.rsqrt((centred * centred).mean(-1, keepdim=True) + eps)
-                h = centred * inv_std
+            if i > 0:  # one kernel for the normalised output and 1 / sigma (B, 1)
+                h, _, inv_std = torch.native_layer_norm(h, [h.shape[-1]], None, None, self.norms[i - 1].eps)
                 norm = (h, inv_std)
             h, slopes = layer.forward_with_slopes(h)
             tape.append((norm, slopes))
