@@ -224,7 +224,7 @@ class G1Env(VecEnv):
         self.terminated.copy_(fell | ~finite)
         time_out = self.episode_length_buf >= self.max_episode_length
         values = self._reward_values()
-        values = torch.where(finite[:, None], values, torch.zeros_like(values))  # non-finite worlds score 0
+        values = values.masked_fill(~finite[:, None], 0.0)  # non-finite worlds score 0
         self.episode_sums += values
         reward = values.sum(dim=1)
         dones = self.terminated | time_out
@@ -268,17 +268,17 @@ class G1Env(VecEnv):
         first = contact & ~self.contact
         self.first_contact.copy_(first.float())
         self.feet_air_time += self.dt
-        self.last_air_time.copy_(torch.where(first, self.feet_air_time, self.last_air_time))
-        self.feet_air_time.copy_(torch.where(contact, torch.zeros_like(self.feet_air_time), self.feet_air_time))
-        self.landing_force.copy_(torch.where(first, self.grf_max, self.landing_force))
-        self._touchdown_speed.copy_(torch.where(first, -self.sole_vel[:, :, 2], torch.zeros_like(self.feet_air_time)))
+        torch.where(first, self.feet_air_time, self.last_air_time, out=self.last_air_time)
+        self.feet_air_time.masked_fill_(contact, 0.0)
+        torch.where(first, self.grf_max, self.landing_force, out=self.landing_force)
+        torch.neg(self.sole_vel[:, :, 2], out=self._touchdown_speed).masked_fill_(~first, 0.0)  # -v_z at touchdown
         self.contact.copy_(contact)
 
     def _masked_mean_into(self, key: str, value: torch.Tensor, mask: torch.Tensor) -> None:
         """Log the mean of ``value`` over ``mask``; keep the previous value when the mask is empty (no host sync)."""
         count = mask.sum()
-        mean = torch.sum(torch.where(mask, value, torch.zeros_like(value))) / count.clamp(min=1)
-        self._log[key].copy_(torch.where(count > 0, mean, self._log[key]))
+        mean = torch.sum(value.masked_fill(~mask, 0.0)) / count.clamp(min=1)
+        torch.where(count > 0, mean, self._log[key], out=self._log[key])
 
     def _log_episodes(self, dones, fell, time_out, non_finite) -> None:
         k = len(self._reward_terms)
@@ -290,9 +290,9 @@ class G1Env(VecEnv):
         ep_s = self.episode_length_buf.float() * self.dt
         count = dones.sum()
         per_s = self.episode_sums / ep_s.clamp(min=self.dt)[:, None]
-        means = torch.sum(torch.where(dones[:, None], per_s, torch.zeros_like(per_s)), dim=0) / count.clamp(min=1)
+        means = torch.sum(per_s.masked_fill(~dones[:, None], 0.0), dim=0) / count.clamp(min=1)
         previous = self._log_buf[:k]
-        previous.copy_(torch.where(count > 0, means, previous))
+        torch.where(count > 0, means, previous, out=previous)
         counts = torch.stack([fell.sum(), time_out.sum(), non_finite.sum()]).float()
         terminations.copy_(counts * self._termination_log_scale)
         self.non_finite_resets += non_finite.sum()
@@ -316,16 +316,16 @@ class G1Env(VecEnv):
         root[:, 2] = g1_model.DEFAULT_PELVIS_HEIGHT + self.sole_drop
         root[:, 5], root[:, 6] = torch.sin(0.5 * yaw), torch.cos(0.5 * yaw)
         new_q = torch.cat([root, q], dim=1)
-        self._joint_q.copy_(torch.where(m, new_q, torch.nan_to_num(self._joint_q)))
-        self._joint_qd.copy_(torch.where(m, torch.zeros_like(self._joint_qd), torch.nan_to_num(self._joint_qd)))
+        torch.where(m, new_q, torch.nan_to_num(self._joint_q), out=self._joint_q)
+        torch.nan_to_num(self._joint_qd, out=self._joint_qd).masked_fill_(m, 0.0)
         self._world_mask[:n].copy_(mask)
         with self._warp_scope():
             self.sim.reset_worlds()  # also refreshes the sole states and pelvis-frame vectors of the reset worlds
-        zero = lambda t: t.copy_(torch.where(m if t.dim() > 1 else mask, torch.zeros_like(t), t))  # noqa: E731
+        zero = lambda t: t.masked_fill_(m if t.dim() > 1 else mask, 0)  # noqa: E731
         for t in (self.actions, self.last_actions, self.qdd, self.feet_air_time, self.last_air_time):
             zero(t)
-        self._qd_prev.copy_(torch.where(m, self.qd, self._qd_prev))
-        self.q_des.copy_(torch.where(m, self.q if cfg.action_mode == "delta" else self.default_q, self.q_des))
+        torch.where(m, self.qd, self._qd_prev, out=self._qd_prev)
+        torch.where(m, self.q if cfg.action_mode == "delta" else self.default_q, self.q_des, out=self.q_des)
         for t in (self.contact, self.episode_length_buf, self._command_timer, self.episode_sums):
             zero(t)
         frame, proprio = self._frames()
@@ -335,8 +335,7 @@ class G1Env(VecEnv):
         self.proprio_history.copy_(
             torch.where(mask[:, None, None], proprio[:, None, :].expand_as(self.proprio_history), self.proprio_history)
         )
-        self.input_history.copy_(torch.where(mask[:, None, None], torch.zeros_like(self.input_history),
-                                             self.input_history))  # fmt: skip
+        self.input_history.masked_fill_(mask[:, None, None], 0.0)
 
     @property
     def sole_drop(self) -> torch.Tensor:
@@ -394,11 +393,11 @@ class G1Env(VecEnv):
             if c.single_axis_fraction > 0:  # keep one axis (uniform among x, y, yaw) in this share of commands
                 axis = torch.floor(3.0 * self._rand(n, 1)).clamp_(max=2)
                 keep = torch.arange(3, device=self.device)[None, :] == axis
-                new = torch.where((self._rand(n, 1) < c.single_axis_fraction) & ~keep, torch.zeros_like(new), new)
-            new = torch.where(self._rand(n, 1) < c.standing_fraction, torch.zeros_like(new), new)
-        self.commands.copy_(torch.where(due[:, None], new, self.commands))
+                new = new.masked_fill((self._rand(n, 1) < c.single_axis_fraction) & ~keep, 0.0)
+            new = new.masked_fill(self._rand(n, 1) < c.standing_fraction, 0.0)
+        torch.where(due[:, None], new, self.commands, out=self.commands)
         period = c.resample_time[0] + (c.resample_time[1] - c.resample_time[0]) * self._rand(n)
-        self._command_timer.copy_(torch.where(due, period, self._command_timer))
+        torch.where(due, period, self._command_timer, out=self._command_timer)
 
     def _frames(self) -> tuple[torch.Tensor, torch.Tensor]:
         """The newest policy frame (N, 96) and GRF-predictor frame (N, 93)."""
