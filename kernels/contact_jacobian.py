@@ -42,28 +42,38 @@ def _hinge(axis: wp.vec3, anchor: wp.vec3, angle: float):
     return wp.transform(anchor - wp.quat_rotate(rot, anchor), rot)
 
 
+@wp.struct
+class LegChains:
+    """Both legs' kinematic chains on the device (from :class:`ContactJacobian`'s chain description): per foot and
+    chain body k the parent->body transform, the hinge axis and anchor (body frame), the actuated joint's index, and
+    per foot the sole point (foot frame)."""
+
+    body_tf: wp.array2d(dtype=wp.transform)
+    joint_axis: wp.array2d(dtype=wp.vec3)
+    joint_anchor: wp.array2d(dtype=wp.vec3)
+    joint_index: wp.array2d(dtype=int)
+    sole_point: wp.array(dtype=wp.vec3)
+
+
 @wp.func
 def chain_walk(
     foot: int,
     q: wp.array(dtype=float),
     q_start: int,
-    body_tf: wp.array2d(dtype=wp.transform),
-    joint_axis: wp.array2d(dtype=wp.vec3),
-    joint_anchor: wp.array2d(dtype=wp.vec3),
-    joint_index: wp.array2d(dtype=int),
-    sole_point: wp.array(dtype=wp.vec3),
+    chains: LegChains,
 ):
     """Forward kinematics of one leg chain in the pelvis frame: the hinge axes a_k and anchors o_k (rows of two
     (MAX_CHAIN_LENGTH, 3) matrices, the first chain-length rows used) and the sole point p [m]."""
     axes = _ChainVectors()
     anchors = _ChainVectors()
     tf = wp.transform_identity()
-    for k in range(body_tf.shape[1]):
-        tf = tf * body_tf[foot, k]
-        anchors[k] = wp.transform_point(tf, joint_anchor[foot, k])
-        axes[k] = wp.transform_vector(tf, joint_axis[foot, k])
-        tf = tf * _hinge(joint_axis[foot, k], joint_anchor[foot, k], q[q_start + joint_index[foot, k]])
-    return axes, anchors, wp.transform_point(tf, sole_point[foot])
+    for k in range(chains.body_tf.shape[1]):
+        axis, anchor = chains.joint_axis[foot, k], chains.joint_anchor[foot, k]
+        tf = tf * chains.body_tf[foot, k]
+        anchors[k] = wp.transform_point(tf, anchor)
+        axes[k] = wp.transform_vector(tf, axis)
+        tf = tf * _hinge(axis, anchor, q[q_start + chains.joint_index[foot, k]])
+    return axes, anchors, wp.transform_point(tf, chains.sole_point[foot])
 
 
 @wp.func
@@ -73,20 +83,15 @@ def _sole_row(
     q: wp.array(dtype=float),
     q_start: int,
     up: wp.vec3,
-    body_tf: wp.array2d(dtype=wp.transform),
-    joint_axis: wp.array2d(dtype=wp.vec3),
-    joint_anchor: wp.array2d(dtype=wp.vec3),
-    joint_index: wp.array2d(dtype=int),
-    sole_point: wp.array(dtype=wp.vec3),
+    chains: LegChains,
     J: wp.array3d(dtype=float),
     sole_height: wp.array2d(dtype=float),
 ):
-    axes, anchors, p = chain_walk(foot, q, q_start, body_tf, joint_axis, joint_anchor, joint_index, sole_point)
-    chain_length = body_tf.shape[1]
+    axes, anchors, p = chain_walk(foot, q, q_start, chains)
     for c in range(J.shape[2]):
         J[world, foot, c] = 0.0
-    for k in range(chain_length):
-        J[world, foot, joint_index[foot, k]] = wp.dot(up, wp.cross(axes[k], p - anchors[k]))
+    for k in range(chains.body_tf.shape[1]):
+        J[world, foot, chains.joint_index[foot, k]] = wp.dot(up, wp.cross(axes[k], p - anchors[k]))
     if sole_height:
         sole_height[world, foot] = wp.dot(up, p)
 
@@ -96,31 +101,20 @@ def _from_proprio_kernel(
     q: wp.array(dtype=float),
     num_joints: int,
     projected_gravity: wp.array(dtype=wp.vec3),
-    body_tf: wp.array2d(dtype=wp.transform),
-    joint_axis: wp.array2d(dtype=wp.vec3),
-    joint_anchor: wp.array2d(dtype=wp.vec3),
-    joint_index: wp.array2d(dtype=int),
-    sole_point: wp.array(dtype=wp.vec3),
+    chains: LegChains,
     J: wp.array3d(dtype=float),
     sole_height: wp.array2d(dtype=float),
 ):
     world, foot = wp.tid()
     up = -wp.normalize(projected_gravity[world])
-    _sole_row(
-        world, foot, q, world * num_joints, up, body_tf, joint_axis, joint_anchor, joint_index, sole_point, J,
-        sole_height,
-    )  # fmt: skip
+    _sole_row(world, foot, q, world * num_joints, up, chains, J, sole_height)
 
 
 @wp.kernel(enable_backward=False)
 def _from_state_kernel(
     joint_q: wp.array(dtype=float),
     coords_per_world: int,
-    body_tf: wp.array2d(dtype=wp.transform),
-    joint_axis: wp.array2d(dtype=wp.vec3),
-    joint_anchor: wp.array2d(dtype=wp.vec3),
-    joint_index: wp.array2d(dtype=int),
-    sole_point: wp.array(dtype=wp.vec3),
+    chains: LegChains,
     J: wp.array3d(dtype=float),
     sole_height: wp.array2d(dtype=float),
 ):
@@ -128,9 +122,7 @@ def _from_state_kernel(
     s = world * coords_per_world
     pelvis_rot = wp.normalize(wp.quat(joint_q[s + 3], joint_q[s + 4], joint_q[s + 5], joint_q[s + 6]))  # xyzw
     up = wp.quat_rotate_inv(pelvis_rot, wp.vec3(0.0, 0.0, 1.0))  # = −(gravity (0, 0, −1) in the pelvis frame)
-    _sole_row(
-        world, foot, joint_q, s + 7, up, body_tf, joint_axis, joint_anchor, joint_index, sole_point, J, sole_height
-    )
+    _sole_row(world, foot, joint_q, s + 7, up, chains, J, sole_height)
 
 
 def _chain_arrays(chains, num_joints: int) -> dict[str, np.ndarray]:
@@ -187,14 +179,15 @@ class ContactJacobian:
         self.chains = arrays
         quat_xyzw = arrays["body_quat"][..., [1, 2, 3, 0]] / np.linalg.norm(arrays["body_quat"], axis=-1, keepdims=True)
         body_tf = np.concatenate((arrays["body_pos"], quat_xyzw), axis=-1).astype(np.float32)
-        self._body_tf = wp.array(body_tf, dtype=wp.transform, device=self.device)
-        self._joint_axis = wp.array(arrays["joint_axis"].astype(np.float32), dtype=wp.vec3, device=self.device)
-        self._joint_anchor = wp.array(arrays["joint_pos"].astype(np.float32), dtype=wp.vec3, device=self.device)
-        self._joint_index = wp.array(arrays["joint_index"].astype(np.int32), dtype=wp.int32, device=self.device)
-        self._sole_point = wp.array(arrays["sole_point"].astype(np.float32), dtype=wp.vec3, device=self.device)
+        chains_wp = self._device_chains = LegChains()
+        chains_wp.body_tf = wp.array(body_tf, dtype=wp.transform, device=self.device)
+        chains_wp.joint_axis = wp.array(arrays["joint_axis"].astype(np.float32), dtype=wp.vec3, device=self.device)
+        chains_wp.joint_anchor = wp.array(arrays["joint_pos"].astype(np.float32), dtype=wp.vec3, device=self.device)
+        chains_wp.joint_index = wp.array(arrays["joint_index"].astype(np.int32), dtype=wp.int32, device=self.device)
+        chains_wp.sole_point = wp.array(arrays["sole_point"].astype(np.float32), dtype=wp.vec3, device=self.device)
 
     def _chain_args(self):
-        return [self._body_tf, self._joint_axis, self._joint_anchor, self._joint_index, self._sole_point]
+        return [self._device_chains]
 
     def from_proprio(
         self,

@@ -15,7 +15,7 @@ inference (the frozen predictor, evaluation), where it replaces a few hundred sm
 import torch
 import warp as wp
 from quietwalk_warp.kernels._torch import check_tensor, launch, warp_arg
-from quietwalk_warp.kernels.contact_jacobian import NUM_FEET, ContactJacobian, chain_walk
+from quietwalk_warp.kernels.contact_jacobian import NUM_FEET, ContactJacobian, LegChains, chain_walk
 
 __all__ = ["WrenchDLS"]
 
@@ -59,29 +59,26 @@ def _wrench_dls_kernel(
     num_joints: int,
     projected_gravity: wp.array(dtype=wp.vec3),
     damping_sq: float,
-    body_tf: wp.array2d(dtype=wp.transform),
-    joint_axis: wp.array2d(dtype=wp.vec3),
-    joint_anchor: wp.array2d(dtype=wp.vec3),
-    joint_index: wp.array2d(dtype=int),
-    sole_point: wp.array(dtype=wp.vec3),
+    chains: LegChains,
     force: wp.array2d(dtype=float),
     J: wp.array3d(dtype=float),
 ):
     world, foot = wp.tid()
     start = world * num_joints
     up = -wp.normalize(projected_gravity[world])
-    axes, anchors, p = chain_walk(foot, q, start, body_tf, joint_axis, joint_anchor, joint_index, sole_point)
+    axes, anchors, p = chain_walk(foot, q, start, chains)
     A = _Mat66()
     b = _Vec6()
     for c in range(J.shape[2]):
         J[world, foot, c] = 0.0
-    for k in range(body_tf.shape[1]):
+    for k in range(chains.body_tf.shape[1]):
         lin = wp.cross(axes[k], p - anchors[k])
         ang = axes[k]
         column = _Vec6(lin[0], lin[1], lin[2], ang[0], ang[1], ang[2])
         A = A + wp.outer(column, column)
-        b = b + column * tau_c[start + joint_index[foot, k]]
-        J[world, foot, joint_index[foot, k]] = wp.dot(up, lin)
+        joint = chains.joint_index[foot, k]
+        b = b + column * tau_c[start + joint]
+        J[world, foot, joint] = wp.dot(up, lin)
     for i in range(6):
         A[i, i] = A[i, i] + damping_sq
     w = _solve_spd6(A, b)
