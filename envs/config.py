@@ -117,8 +117,8 @@ class G1EnvConfig:
     grf_every_substep: bool = True  # read contact forces every substep (max/mean over substeps; brief contacts)
     use_graph: bool = True  # capture the physics substeps in a graph (CUDA graph, or Warp's CPU graph)
     # CUDA: capture the whole env step (physics, rewards, terminations, resets, observations) in one CUDA graph,
-    # replayed per step: no Python dispatch of the torch side's ~200 small ops (measured: ~1 % of the step at 4,096
-    # worlds on an H200; the rest of the gap to raw Newton is physics)
+    # replayed per step: no Python dispatch of the torch side's ~250 small ops (measured: ~1 % of the step at 4,096
+    # worlds on an H200); their kernels remain, ~1.4 ms of device time per step there (session 8 profile)
     capture_step: bool = True
     compile_rewards: bool = False  # torch.compile the reward terms (fused kernels; the first step compiles, ~10 s)
     solver_iterations: int = 10
