@@ -107,11 +107,11 @@ case "$mode" in
       --lr-decay-epochs ${GRF_LONG_DECAY:-25} $common > /tmp/qw/long.log 2>&1 &
     wait
     for f in /tmp/qw/ab_*.log /tmp/qw/long.log; do echo "== $f"; grep -v "^Module" "$f" | grep -i "epoch\|error\|Traceback" | tail -3; done
-    mkdir -p "$OUT/grf"
-    for name in "$ab" "$long"; do
-      (cd /tmp/qw && find "$name" \( -name "*.json" -o -name best.pt -o -name last.pt \) | tar cf - -T - | tar xf - -C "$OUT/grf")
-    done
-    cp /tmp/qw/ab_*.log /tmp/qw/long.log "$OUT/grf/" 2>/dev/null
+    # one tar: a call brings back at most 8 files and shallow folders (session 8 lost the first copy to both limits);
+    # best.pt + JSON of every run, last.pt of the long run (to resume it), the logs
+    (cd /tmp/qw && find "$ab" "$long" \( -name "*.json" -o -name best.pt \) > /tmp/qw/files.txt \
+      && ls "$long/last.pt" ab_*.log long.log >> /tmp/qw/files.txt 2>/dev/null; tar cf "$OUT/grf_runs.tar" -T /tmp/qw/files.txt)
+    ls -la "$OUT/grf_runs.tar"   # here: tar xf grf_runs.tar -C .gpu/grf (resume) or -C runs/
     ;;
   profile)
     python -m quietwalk_warp.cli bench profile --device cuda:0 --num-envs "${COUNTS:-4096}" --profile-steps 20 \
