@@ -155,7 +155,7 @@ class G1Env(VecEnv):
         self._read_state()
 
     _LOG_KEYS = ("Episode_Termination/fall", "Episode_Termination/time_out", "Episode_Termination/non_finite",
-                 "Metrics/landing_force", "Metrics/grf_max", "Metrics/touchdown_speed")  # fmt: skip
+                 "Metrics/landing_force", "Metrics/touchdown_speed", "Metrics/grf_max")  # fmt: skip
 
     def _make_log(self) -> None:
         """``self._log``: {name: 0-d view} into one buffer (reward terms first), updated in place every step (a
@@ -274,12 +274,6 @@ class G1Env(VecEnv):
         torch.neg(self.sole_vel[:, :, 2], out=self._touchdown_speed).masked_fill_(~first, 0.0)  # -v_z at touchdown
         self.contact.copy_(contact)
 
-    def _masked_mean_into(self, key: str, value: torch.Tensor, mask: torch.Tensor) -> None:
-        """Log the mean of ``value`` over ``mask``; keep the previous value when the mask is empty (no host sync)."""
-        count = mask.sum()
-        mean = torch.sum(value.masked_fill(~mask, 0.0)) / count.clamp(min=1)
-        torch.where(count > 0, mean, self._log[key], out=self._log[key])
-
     def _log_episodes(self, dones, fell, time_out, non_finite) -> None:
         k = len(self._reward_terms)
         terminations = self._log_buf[k : k + 3]  # fall, time_out, non_finite (the _LOG_KEYS after the reward terms)
@@ -300,8 +294,13 @@ class G1Env(VecEnv):
 
     def _log_contacts(self) -> None:
         first = self.first_contact > 0
-        self._masked_mean_into("Metrics/landing_force", self.landing_force, first)
-        self._masked_mean_into("Metrics/touchdown_speed", self._touchdown_speed, first)
+        # the means over this step's touchdowns of the landing force and touchdown speed (adjacent in the log buffer);
+        # the previous values stay when no foot touched down (no host sync)
+        count = first.sum()
+        sums = torch.stack([self.landing_force, self._touchdown_speed]).masked_fill(~first, 0.0).sum(dim=(1, 2))
+        k = len(self._reward_terms) + 3
+        touchdown = self._log_buf[k : k + 2]  # Metrics/landing_force, Metrics/touchdown_speed
+        torch.where(count > 0, sums / count.clamp(min=1), touchdown, out=touchdown)
         self._log["Metrics/grf_max"].copy_(self.grf_max.amax(1).mean())
 
     def _reset_worlds(self, mask: torch.Tensor) -> None:

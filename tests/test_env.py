@@ -379,3 +379,27 @@ def test_input_history_layout_is_the_predictors():
     assert newest.shape[1] == max(s.stop for s in slices.values())
     for name, value in (("tau", env.torque), ("tau_mean", env.torque_mean), ("imu_acc", env.imu_acc)):
         torch.testing.assert_close(newest[:, slices[name]], value)
+
+
+def test_touchdown_metrics_are_means_over_touchdowns_and_hold_without_any(stand_env):
+    """Metrics/landing_force and Metrics/touchdown_speed: means over this step's touchdown feet (one masked pass
+    for both); with no touchdown the previous values stay."""
+    env = stand_env
+    saved = [t.clone() for t in (env.first_contact, env.landing_force, env._touchdown_speed)]
+    try:
+        n = env.num_envs
+        env.first_contact.zero_()
+        env.first_contact[0, 1] = env.first_contact[n - 1, 0] = 1.0
+        env.landing_force.copy_(torch.arange(2 * n, dtype=torch.float32, device=env.device).reshape(n, 2))
+        env._touchdown_speed.copy_(0.1 * env.landing_force)
+        env._log_contacts()
+        expected = 0.5 * (float(env.landing_force[0, 1]) + float(env.landing_force[n - 1, 0]))
+        assert float(env._log["Metrics/landing_force"]) == pytest.approx(expected)
+        assert float(env._log["Metrics/touchdown_speed"]) == pytest.approx(0.1 * expected)
+        env.first_contact.zero_()
+        env.landing_force.fill_(1e3)
+        env._log_contacts()
+        assert float(env._log["Metrics/landing_force"]) == pytest.approx(expected)  # held
+    finally:
+        for t, v in zip((env.first_contact, env.landing_force, env._touchdown_speed), saved):
+            t.copy_(v)
