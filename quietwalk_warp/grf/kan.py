@@ -90,7 +90,8 @@ def uniform_cubic_bases_and_slopes(x: torch.Tensor, lo: float, h: float, num_bas
 def _silu_and_slope(x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
     """silu(x) = x sigmoid(x) and its derivative sigmoid(x) (1 + x (1 - sigmoid(x)))."""
     sig = torch.sigmoid(x)
-    return x * sig, sig * (1.0 + x * (1.0 - sig))
+    silu = x * sig
+    return silu, torch.addcmul(sig + silu, silu, sig, value=-1.0)  # = sig + silu (1 - sig)
 
 
 class KANLayer(nn.Module):
@@ -278,4 +279,4 @@ def _layer_norm_derivative(norm: tuple[torch.Tensor, torch.Tensor], v: torch.Ten
     """The Jacobian of a LayerNorm without affine at its output n with 1/sigma ``inv_std`` applied to v (B, d):
     (v - mean(v) - n mean(n v)) / sigma; the matrix is symmetric, so this serves forward and reverse mode."""
     n, inv_std = norm
-    return (v - v.mean(-1, keepdim=True) - n * (n * v).mean(-1, keepdim=True)) * inv_std
+    return torch.addcmul(v - v.mean(-1, keepdim=True), n, (n * v).mean(-1, keepdim=True), value=-1.0) * inv_std
