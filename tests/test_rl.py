@@ -133,7 +133,8 @@ def test_curriculum_stage_changes_env(tmp_path):
 
 def _torchrun(args, tmp_path, timeout=420):
     env = dict(os.environ, OMP_NUM_THREADS="1")
-    cmd = [sys.executable, "-m", "torch.distributed.run", "--nproc_per_node=2", "--master_port=29533",
+    # --standalone: torchrun picks a free port (a fixed one made back-to-back runs flaky: the port still in use)
+    cmd = [sys.executable, "-m", "torch.distributed.run", "--standalone", "--nproc_per_node=2",
            "-m", "quietwalk_warp.cli", "train", "--distributed", "--preset", "tiny", "--device", "cpu",
            "--num-envs", "2", "--run-dir", str(tmp_path / "dist"), *args]  # fmt: skip
     return subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, env=env)
