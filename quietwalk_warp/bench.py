@@ -102,7 +102,9 @@ def bench_env(device: str, num_envs: int, seconds: float = 3.0, env_overrides: d
 
     Raw: the same model and SolverMuJoCo, the same 10 substeps per control step, captured, on its own state buffers,
     driven only by the PD kernel holding the default pose (so contacts stay those of a standing robot) -- no contact
-    readout, no env logic. Env: ``G1Env.step`` with fixed random actions (resets included, as in training).
+    readout, no env logic. Env: ``G1Env.step`` with fixed random actions (resets included, as in training). Then,
+    every world at raw's standing pose, the env holding it (zero offset action) and its physics alone (``sim.step``):
+    ``env_physics_holding_over_raw`` and ``env_torch_side_ms`` split the holding gap into physics and torch side.
     """
     import torch
     import warp as wp
@@ -138,8 +140,10 @@ def bench_env(device: str, num_envs: int, seconds: float = 3.0, env_overrides: d
     env.cfg.action_mode, env.cfg.reset_joint_noise, env.cfg.reset_yaw = "offset", 0.0, False
     env.reset()
     zeros = torch.zeros_like(actions)
+    # "physics": the env's control step without its torch side (PD, solver, contact readout, frames, IMU, impact:
+    # ``sim.step``), so the gap to raw splits into physics and torch side (the latter ~1.4 ms on an H200, session 8)
     hold_s = _time_interleaved({"raw": lambda: wp.capture_launch(raw_graph, stream=env._stream),
-                                "env": lambda: env.step(zeros)}, device, seconds)  # fmt: skip
+                                "env": lambda: env.step(zeros), "physics": sim.step}, device, seconds)  # fmt: skip
     return {
         "num_envs": num_envs,
         "build_s": round(build_s, 2),
@@ -148,6 +152,8 @@ def bench_env(device: str, num_envs: int, seconds: float = 3.0, env_overrides: d
         "env_over_raw": round(raw_s / env_s, 3),
         "env_holding_steps_per_s": round(num_envs / hold_s["env"], 1),
         "env_holding_over_raw": round(hold_s["raw"] / hold_s["env"], 3),
+        "env_physics_holding_over_raw": round(hold_s["raw"] / hold_s["physics"], 3),
+        "env_torch_side_ms": round((hold_s["env"] - hold_s["physics"]) * 1e3, 3),  # per step, holding
         "env_step_ms": round(env_s * 1e3, 3),
         # the raw worlds after all the timed steps: standing (pelvis ~0.75 m) means the baseline is what it claims
         "raw_pelvis_height_min_m": round(float(raw["s0"].joint_q.numpy().reshape(num_envs, -1)[:, 2].min()), 3),

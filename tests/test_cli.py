@@ -53,6 +53,8 @@ def test_bench_cpu_end_to_end(tmp_path, capsys):
     assert row["num_envs"] == 2 and row["raw_newton_steps_per_s"] > 0 and row["env_steps_per_s"] > 0
     assert 0 < row["env_over_raw"] < 2
     assert row["raw_pelvis_height_min_m"] > 0.7  # the raw baseline's worlds still stand after the timing
+    # the holding gap split: the env's physics alone (same work as raw plus the contact readout) and its torch side
+    assert 0.5 < row["env_physics_holding_over_raw"] < 2 and row["env_torch_side_ms"] > 0
 
 
 def test_raw_baseline_worlds_stand():
