@@ -13,6 +13,8 @@
 #   bash scripts/gpu_session.sh grfc             # the GRF predictor with torch.compile + CUDA graph
 #   bash scripts/gpu_session.sh profile          # the env step's torch ops and their device times at 4,096 worlds
 #   bash scripts/gpu_session.sh finish           # play metrics + walking GRF datasets (<16 MiB each) -> $OUT
+#   bash scripts/gpu_session.sh first            # one call: check, bench (c1 + c1_imu), the compiled predictor, the
+#                                                # env-gap profile at 4,096 worlds (~8 min) -> $OUT
 set -uo pipefail
 mode=${1:-bench}
 RUN=${RUN:-/tmp/qw/d1}
@@ -27,6 +29,15 @@ case "$mode" in
     timeout "${TEST_TIMEOUT:-200}" python -m pytest -q -p no:cacheprovider -k "cuda and not cpu_equals and not cpu_device" \
       tests/test_env.py tests/test_kernels_dls.py tests/test_kernels_contact_jacobian.py tests/test_kernels_impact.py \
       tests/test_kernels_capture.py tests/test_grf_train.py tests/test_env_step_graph.py tests/test_grf_closed_form.py 2>&1 | tee "$OUT/cuda_tests.txt" | tail -25
+    ;;
+  first)
+    # what session 8 left unmeasured, in one call (a fresh machine costs minutes to stage)
+    TEST_TIMEOUT=200 bash "$0" check 2>&1 | grep -v "^Module" | tail -6
+    COUNTS=4096 BENCH_ARGS="--grf-model c1,c1_imu" timeout 200 bash "$0" bench > "$OUT/bench_log.txt" 2>&1
+    python -c "import json; d=json.load(open('$OUT/bench.json')); print(d['device_name']); [print(r) for r in d['results']]; [print(r) for r in d.get('grf_predictor', [])]"
+    GRFC_TIMEOUT=200 GRFC_ARGS="--grf-model c1,c1_imu" bash "$0" grfc > /dev/null 2>&1
+    python -c "import json; d=json.load(open('$OUT/bench_grf_compiled.json')); [print(r) for r in d.get('grf_predictor', [])]" || tail -5 "$OUT/grfc_log.txt"
+    timeout 100 python scripts/profile_env_gap.py --num-envs 4096 --json "$OUT/gap.json" 2>&1 | grep -A3 '"graph_ms"'
     ;;
   finish)
     CK="$RUN/checkpoint.pt"
