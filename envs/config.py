@@ -121,6 +121,11 @@ class G1EnvConfig:
     # worlds on an H200); their kernels remain, ~1.4 ms of device time per step there (session 8 profile)
     capture_step: bool = True
     compile_rewards: bool = False  # torch.compile the reward terms (fused kernels; the first step compiles, ~10 s)
+    # torch.compile the whole torch side of the step (rewards, terminations, resets, commands, observations; the Warp
+    # physics, reset kernels and a GRF provider stay eager, as graph breaks): fewer, fused kernels for the step graph
+    # (opt-in; on the 2-core CPU slower, 8.4 vs 7.3 ms per step at 4 worlds, its CPU-only host-sync shortcuts breaking
+    # the graphs; on a GPU not yet measured: `bench env --env-set compile_step=true`)
+    compile_step: bool = False
     solver_iterations: int = 10
     solver_ls_iterations: int = 20
     solver_tolerance: float | None = None  # Newton-solver early-exit tolerance; None: MuJoCo's default (1e-8)
@@ -221,7 +226,7 @@ class G1EnvConfig:
         if self.foot_collision == "menagerie" and set(self.footwear_per_world()) != {"barefoot"}:
             raise ValueError("foot_collision: 'menagerie' (the 4 menagerie foot spheres) is barefoot only; "
                              "use 'spheres' or 'auto' for footwear")  # fmt: skip
-        for name in ("sole_compliance", "capture_step", "use_graph", "compile_rewards"):
+        for name in ("sole_compliance", "capture_step", "use_graph", "compile_rewards", "compile_step"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"{name}: expected a bool, got {getattr(self, name)!r}")
         validate_names(self.surface, "surface", SURFACES)

@@ -71,6 +71,7 @@ class G1Env(VecEnv):
         self._reward_values = (
             torch.compile(self._weighted_terms, dynamic=False) if cfg.compile_rewards else self._weighted_terms
         )
+        self._step_fn = torch.compile(self._step_tensors, dynamic=False) if cfg.compile_step else self._step_tensors
         self.reset()
         with self._warp_scope():
             self.sim.capture(self._stream)
@@ -181,6 +182,7 @@ class G1Env(VecEnv):
         ground-truth max over the control step's substeps."""
         return self.grf_provider(self) if self.grf_provider is not None else self.grf_max
 
+    @torch.compiler.disable  # a GRF provider (its own CUDA graph or compile) and the Warp impact kernel
     def impact_reward(self) -> torch.Tensor:
         """-alpha (f_L^2 + f_R^2) (N,): the ground-truth one was computed in the physics graph; with a GRF predictor
         plugged in, the Warp impact kernel runs on its forces."""
@@ -198,7 +200,7 @@ class G1Env(VecEnv):
             raise ValueError(f"actions: expected shape {(self.num_envs, self.num_actions)}, got {tuple(actions.shape)}")
         outputs = self._step_graph.step(actions) if self._step_graph is not None else None
         if outputs is None:  # eager: the CPU, the warm-up step before a capture, or a step with host work
-            outputs = self._step_tensors(actions.to(self.device, torch.float32))
+            outputs = self._step_fn(actions.to(self.device, torch.float32))
         return self._package(*outputs)
 
     def _step_tensors(self, actions: torch.Tensor) -> tuple[torch.Tensor, ...]:
@@ -210,8 +212,7 @@ class G1Env(VecEnv):
         self.actions.copy_(a)
         base = self.q if cfg.action_mode == "delta" else self.default_q
         self.q_des.copy_(base + self.action_scale * a)
-        with self._warp_scope():
-            self.sim.step(eager=self._capturing)
+        self._physics_step()
         self.qdd.copy_((self.qd - self._qd_prev) / self.dt)
         self._qd_prev.copy_(self.qd)
         self.episode_length_buf += 1
@@ -303,6 +304,16 @@ class G1Env(VecEnv):
         torch.where(count > 0, sums / count.clamp(min=1), touchdown, out=touchdown)
         self._log["Metrics/grf_max"].copy_(self.grf_max.amax(1).mean())
 
+    @torch.compiler.disable  # Warp launches (and their stream scope) stay out of torch.compile (cfg.compile_step)
+    def _physics_step(self) -> None:
+        with self._warp_scope():
+            self.sim.step(eager=self._capturing)
+
+    @torch.compiler.disable
+    def _sim_reset_worlds(self) -> None:
+        with self._warp_scope():
+            self.sim.reset_worlds()
+
     def _reset_worlds(self, mask: torch.Tensor) -> None:
         if self.device.type == "cpu" and not bool(mask.any()):
             return  # free to test on the CPU; on CUDA the masked path runs unconditionally (no host sync)
@@ -318,8 +329,7 @@ class G1Env(VecEnv):
         torch.where(m, new_q, torch.nan_to_num(self._joint_q), out=self._joint_q)
         torch.nan_to_num(self._joint_qd, out=self._joint_qd).masked_fill_(m, 0.0)
         self._world_mask[:n].copy_(mask)
-        with self._warp_scope():
-            self.sim.reset_worlds()  # also refreshes the sole states and pelvis-frame vectors of the reset worlds
+        self._sim_reset_worlds()  # also refreshes the sole states and pelvis-frame vectors of the reset worlds
         zero = lambda t: t.masked_fill_(m if t.dim() > 1 else mask, 0)  # noqa: E731
         for t in (self.actions, self.last_actions, self.qdd, self.feet_air_time, self.last_air_time):
             zero(t)
@@ -364,6 +374,7 @@ class G1Env(VecEnv):
         if immediately:
             self._reset_worlds(torch.ones(self.num_envs, dtype=torch.bool, device=self.device))
 
+    @torch.compiler.disable  # host sync and model writes
     def _switch_footwear(self, mask: torch.Tensor) -> None:
         mask_host = mask.cpu().numpy()  # waits for the queued steps (host sync; only while a switch is pending)
         with self._warp_scope():  # model writes and solver updates ordered on the env's stream

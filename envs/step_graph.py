@@ -94,7 +94,7 @@ class StepGraph:
                 # no stream syncs: an event of a stream outside the capture must not join it
                 scope = wp.ScopedStream(warp_stream, sync_enter=False, sync_exit=False)
                 with scope, wp.ScopedCapture(stream=warp_stream, external=True) as capture:
-                    outputs = env._step_tensors(self.action_in)
+                    outputs = env._step_fn(self.action_in)
             finally:
                 env._stream, env._capturing = saved_stream, False
         self.graph, self._outputs, self._warp_graph = graph, outputs, capture.graph

@@ -403,3 +403,23 @@ def test_touchdown_metrics_are_means_over_touchdowns_and_hold_without_any(stand_
     finally:
         for t, v in zip((env.first_contact, env.landing_force, env._touchdown_speed), saved):
             t.copy_(v)
+
+
+def test_compiled_step_equals_eager():
+    """cfg.compile_step (opt-in): torch.compile over the torch side of the step, the Warp physics and reset kernels
+    as graph breaks, gives the eager step's observations, rewards and dones, resets included."""
+    runs = []
+    for compile_step in (False, True):
+        env = G1Env(g1_flat(num_envs=4, device="cpu", seed=3, compile_step=compile_step))
+        env.reset()
+        gen = torch.Generator().manual_seed(0)
+        out = []
+        for _ in range(40):
+            obs, reward, dones, _ = env.step(0.5 * torch.randn(4, env.num_actions, generator=gen))
+            out.append((obs["policy"].clone(), reward.clone(), dones.clone()))
+        runs.append(out)
+    assert sum(int(d.sum()) for _, _, d in runs[0]) > 0  # resets happened
+    for (o1, r1, d1), (o2, r2, d2) in zip(*runs):
+        assert torch.equal(d1, d2)
+        torch.testing.assert_close(r2, r1, atol=1e-4, rtol=1e-4)
+        torch.testing.assert_close(o2, o1, atol=1e-4, rtol=1e-4)
