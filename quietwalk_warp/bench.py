@@ -194,6 +194,14 @@ def run_bench(device: str, num_envs: list[int], seconds: float = 3.0, what: str 
     from .devices import resolve_device
 
     device = resolve_device(device)
+    models = [m.strip() for m in grf_model.split(",")] if isinstance(grf_model, str) else [grf_model]
+    if what in ("grf", "all"):
+        from .models import SHIPPED_GRF_MODELS, grf_model_path
+
+        missing = [m for m in models if not grf_model_path(m).is_file()]
+        if missing:  # before any timing: a typo must not cost the env benchmark's minutes first
+            raise SystemExit(f"--grf-model: no GRF checkpoint {missing} (shipped: {', '.join(SHIPPED_GRF_MODELS)}, "
+                             "or a checkpoint file)")
     out = {"device": device, "device_name": device_name(device), "versions": versions(), "results": [],
            "env_overrides": dict(env_overrides or {})}
     if what in ("env", "all"):
@@ -215,7 +223,6 @@ def run_bench(device: str, num_envs: list[int], seconds: float = 3.0, what: str 
     if what in ("grf", "all"):
         steps = {r["num_envs"]: r["env_step_ms"] for r in out["results"]}
         out["grf_predictor"] = []
-        models = [m.strip() for m in grf_model.split(",")] if isinstance(grf_model, str) else [grf_model]
         for model in models:  # "c1,c1_imu": one row per model and world count
             for n in num_envs:
                 row = bench_predictor(device, n, seconds, model_path=model, compile=grf_compile)

@@ -113,6 +113,13 @@ def test_bench_grf_predictor_cpu(tmp_path):
     assert main(["bench", "grf", "--device", "cpu", "--num-envs", "2", "--seconds", "0.2", "--json", str(path)]) == 0
     row = json.loads(path.read_text())["grf_predictor"][0]
     assert row["num_envs"] == 2 and row["predict_ms"] > 0 and row["cuda_graph"] is False
+    # several models, one row each; an unknown name stops the run before any timing, naming it
+    assert main(["bench", "grf", "--device", "cpu", "--num-envs", "2", "--seconds", "0.1", "--json", str(path),
+                 "--grf-model", "c1,c1_imu"]) == 0  # fmt: skip
+    rows = json.loads(path.read_text())["grf_predictor"]
+    assert [r["model"] for r in rows] == ["grf_pinn_c1.pt", "grf_pinn_c1_imu.pt"]
+    with pytest.raises(SystemExit, match="bogus"):
+        main(["bench", "all", "--device", "cpu", "--num-envs", "2", "--grf-model", "c1,bogus"])
 
 
 def test_bench_profile_cpu(tmp_path):
