@@ -165,6 +165,10 @@ class G1Env(VecEnv):
         old = getattr(self, "_log", {})
         self._log_buf = torch.stack([old.get(k, torch.zeros((), device=self.device)) for k in keys]).clone()
         self._log = dict(zip(keys, self._log_buf.unbind(0)))
+        k = len(self._reward_terms)  # the slices the step writes at once, in _LOG_KEYS order after the reward terms
+        self._log_rewards = self._log_buf[:k]
+        self._log_terminations = self._log_buf[k : k + 3]  # fall, time_out, non_finite
+        self._log_touchdown = self._log_buf[k + 3 : k + 5]  # landing_force, touchdown_speed
 
     def _policy_frame_dim(self) -> int:
         return 2 * g1_model.NUM_JOINTS + 9 + g1_model.NUM_JOINTS
@@ -276,20 +280,17 @@ class G1Env(VecEnv):
         self.contact.copy_(contact)
 
     def _log_episodes(self, dones, fell, time_out, non_finite) -> None:
-        k = len(self._reward_terms)
-        terminations = self._log_buf[k : k + 3]  # fall, time_out, non_finite (the _LOG_KEYS after the reward terms)
         if self.device.type == "cpu" and not bool(dones.any()):  # nothing ended (free to test on the CPU)
-            terminations.zero_()
+            self._log_terminations.zero_()
             self._log_contacts()
             return
         ep_s = self.episode_length_buf.float() * self.dt
         count = dones.sum()
         per_s = self.episode_sums / ep_s.clamp(min=self.dt)[:, None]
         means = torch.sum(per_s.masked_fill(~dones[:, None], 0.0), dim=0) / count.clamp(min=1)
-        previous = self._log_buf[:k]
-        torch.where(count > 0, means, previous, out=previous)
+        torch.where(count > 0, means, self._log_rewards, out=self._log_rewards)
         counts = torch.stack([fell.sum(), time_out.sum(), non_finite.sum()]).float()
-        terminations.copy_(counts * self._termination_log_scale)
+        self._log_terminations.copy_(counts * self._termination_log_scale)
         self.non_finite_resets += non_finite.sum()
         self._log_contacts()
 
@@ -299,9 +300,7 @@ class G1Env(VecEnv):
         # the previous values stay when no foot touched down (no host sync)
         count = first.sum()
         sums = torch.stack([self.landing_force, self._touchdown_speed]).masked_fill(~first, 0.0).sum(dim=(1, 2))
-        k = len(self._reward_terms) + 3
-        touchdown = self._log_buf[k : k + 2]  # Metrics/landing_force, Metrics/touchdown_speed
-        torch.where(count > 0, sums / count.clamp(min=1), touchdown, out=touchdown)
+        torch.where(count > 0, sums / count.clamp(min=1), self._log_touchdown, out=self._log_touchdown)
         self._log["Metrics/grf_max"].copy_(self.grf_max.amax(1).mean())
 
     @torch.compiler.disable  # Warp launches (and their stream scope) stay out of torch.compile (cfg.compile_step)
