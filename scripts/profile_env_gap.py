@@ -1,6 +1,8 @@
 """Where the env's holding step spends the time raw Newton does not (GPU; #2's last few per cent).
 
-Both from the exact standing pose, eagerly (kernels visible to the profiler), at ``--num-envs`` worlds:
+Both from the exact standing pose, at ``--num-envs`` worlds, timed interleaved as ``quietwalk bench`` does and profiled
+per kernel (raw and the physics as their captured graphs, the step with ``capture_step`` off; session 8's JSON
+profiled raw and the physics eagerly, the likely source of the solver kernels in its step-minus-physics list):
 raw = PD + SolverMuJoCo.step x 10 (``bench.raw_substep``); physics = the env's ``sim._substeps()`` (PD with the
 torque mean, the solver with contact-force observables, the contact sensor and the GRF accumulation, frames, IMU,
 impact); step = the whole ``G1Env.step`` (zero action, offset mode). Prints per-control-step device time by kernel
@@ -14,7 +16,6 @@ from __future__ import annotations
 import argparse
 import collections
 import json
-import time
 
 
 def kernel_times(fn, steps: int, device) -> dict[str, float]:
@@ -36,24 +37,11 @@ def kernel_times(fn, steps: int, device) -> dict[str, float]:
     return dict(out)
 
 
-def timed(fn, device, seconds: float = 2.0) -> float:
-    import torch
-
-    fn()
-    torch.cuda.synchronize(device)
-    n, t0 = 0, time.perf_counter()
-    while time.perf_counter() - t0 < seconds:
-        fn()
-        n += 1
-    torch.cuda.synchronize(device)
-    return (time.perf_counter() - t0) / n
-
-
 def main() -> int:
     import torch
     import warp as wp
 
-    from quietwalk_warp.bench import device_name, raw_standing_state, raw_substep, versions
+    from quietwalk_warp.bench import _time_interleaved, device_name, raw_standing_state, raw_substep, versions
     from quietwalk_warp.envs.config import g1_flat
     from quietwalk_warp.envs.g1 import G1Env
 
@@ -70,25 +58,23 @@ def main() -> int:
     raw = raw_standing_state(sim, args.num_envs, device)
     zeros = torch.zeros(args.num_envs, env.num_actions, device=env.device)
 
-    def raw_eager():
-        with wp.ScopedDevice(device):
-            for _ in range(cfg.decimation):
-                raw_substep(sim, raw, cfg.sim_dt)
-
-    def physics_eager():
-        sim.step(eager=True)
+    def raw_substeps():
+        for _ in range(cfg.decimation):
+            raw_substep(sim, raw, cfg.sim_dt)
 
     with wp.ScopedDevice(device):
-        raw_eager()
+        raw_substeps()
         with wp.ScopedCapture(device=device, stream=env._stream) as cap:
-            raw_eager()
+            raw_substeps()
     raw_graph = cap.graph
+    steps = {"raw": lambda: wp.capture_launch(raw_graph, stream=env._stream), "physics": sim.step,
+             "env_step": lambda: env.step(zeros)}  # fmt: skip
+    times = _time_interleaved(steps, device, 3.0)
     result = {"device_name": device_name(device), "versions": versions(), "num_envs": args.num_envs,
-              "graph_ms": {"raw": 1e3 * timed(lambda: wp.capture_launch(raw_graph, stream=env._stream), device),
-                           "physics": 1e3 * timed(lambda: sim.step(), device),
-                           "env_step": 1e3 * timed(lambda: env.step(zeros), device)}}  # fmt: skip
-    kernels = {"raw": kernel_times(raw_eager, args.steps, device),
-               "physics": kernel_times(physics_eager, args.steps, device)}  # fmt: skip
+              "graph_ms": {k: 1e3 * v for k, v in times.items()}}
+    # raw and the physics profiled as the env runs them, graph-replayed (the profiler sees the graphs' kernels)
+    kernels = {"raw": kernel_times(steps["raw"], args.steps, device),
+               "physics": kernel_times(steps["physics"], args.steps, device)}  # fmt: skip
     env.cfg.capture_step = False
     env._step_graph = None
     kernels["env_step_eager"] = kernel_times(lambda: env.step(zeros), args.steps, device)
