@@ -6,9 +6,9 @@ at 4,096 worlds on an H200: the graph removes their dispatch, not their kernels,
 time per step there (``scripts/profile_env_gap.py``, session 8; the physics alone replays at 0.98 of raw Newton).
 ``G1Env._step_tensors`` is written for capture: no host sync, every persistent buffer written in place, masked (never
 indexed) resets. The graph is captured by ``torch.cuda.graph`` (torch's private memory pool and its RNG bookkeeping
-for the env's generator); Warp
-joins that capture as an external one on the same stream (``wp.ScopedCapture(external=True)``), and the physics runs
-its substeps eagerly inside it (a captured Warp graph cannot be launched into another capture).
+for the env's generator); Warp joins that capture as an external one on the same stream
+(``wp.ScopedCapture(external=True)``), and the physics runs its substeps eagerly inside it (a captured Warp graph
+cannot be launched into another capture).
 
 A step runs eagerly instead, and the graph is dropped, when (a) it is the first step, or the configuration read by the
 step changed since the last step (commands, reward weights and parameters, a GRF provider plugged in: the values

@@ -91,7 +91,8 @@ case "$mode" in
     walk5=$([ -f /tmp/data/grf_walk_v5.h5 ] && echo /tmp/data/grf_walk_v5.h5)
     # GRF_DATA="/tmp/data/grf_walk_v4.h5 /tmp/data/grf_walk_v5.h5 /tmp/data/grf_walk_v6.h5": only these files (the ones
     # that hold tau_mean and imu_acc, for GRF_CONFIG=/tmp/data/mass_prior_taumean_imu[_wrench].json; carries .gpu/w4,
-    # .gpu/w5, .gpu/w6), e.g. GRF_NAME=grf_imu_wrench GRF_EPOCHS=200
+    # then .gpu/w5a + w5b and .gpu/w6a + w6b, each copied by its own call and the halves joined with cat: with the
+    # working tree a whole 63 MB file no longer fits a 64 MiB call), e.g. GRF_NAME=grf_imu_wrench GRF_EPOCHS=200
     # a fresh machine: continue from a run carried back in the repo (.gpu/grf/NAME/last.pt, from $OUT/NAME)
     if [ ! -f "/tmp/qw/$name/last.pt" ] && [ -f ".gpu/grf/$name/last.pt" ]; then mkdir -p "/tmp/qw/$name" && cp .gpu/grf/$name/* "/tmp/qw/$name/"; fi
     files=${GRF_DATA:-"/tmp/data/grf_sim_v1.h5 /tmp/data/grf_walk_v1.h5 $walk2 $walk3 $walk5"}
