@@ -13,8 +13,8 @@
 #   bash scripts/gpu_session.sh grfc             # the GRF predictor with torch.compile + CUDA graph
 #   bash scripts/gpu_session.sh profile          # the env step's torch ops and their device times at 4,096 worlds
 #   bash scripts/gpu_session.sh finish           # play metrics + walking GRF datasets (<16 MiB each) -> $OUT
-#   bash scripts/gpu_session.sh first            # one call: check, bench (c1 + c1_imu), the compiled predictor, the
-#                                                # env-gap profile at 4,096 worlds (~8 min) -> $OUT
+#   bash scripts/gpu_session.sh first            # call 1: check, bench at 4,096 + 8,192 worlds (c1 + c1_imu) -> $OUT
+#   bash scripts/gpu_session.sh second           # call 2: the compiled predictor, the env-gap profile, compile_step
 set -uo pipefail
 mode=${1:-bench}
 RUN=${RUN:-/tmp/qw/d1}
@@ -31,15 +31,19 @@ case "$mode" in
       tests/test_kernels_capture.py tests/test_grf_train.py tests/test_env_step_graph.py tests/test_grf_closed_form.py 2>&1 | tee "$OUT/cuda_tests.txt" | tail -25
     ;;
   first)
-    # what session 8 left unmeasured, in one call (a fresh machine costs minutes to stage)
+    # what session 8 left unmeasured, call 1 of 2 (a fresh machine costs minutes to stage): the CUDA tests, and
+    # bench at 4,096 and 8,192 worlds with both shipped PINNs (~7 min)
     TEST_TIMEOUT=200 bash "$0" check 2>&1 | grep -v "^Module" | tail -6
-    COUNTS=4096 BENCH_ARGS="--grf-model c1,c1_imu" timeout 200 bash "$0" bench > "$OUT/bench_log.txt" 2>&1
-    python -c "import json; d=json.load(open('$OUT/bench.json')); print(d['device_name']); [print(r) for r in d['results']]; [print(r) for r in d.get('grf_predictor', [])]"
+    COUNTS=${COUNTS:-4096,8192} BENCH_ARGS="--grf-model c1,c1_imu" timeout 330 bash "$0" bench > "$OUT/bench_log.txt" 2>&1
+    python -c "import json; d=json.load(open('$OUT/bench.json')); print(d['device_name']); [print(r) for r in d['results']]; [print(r) for r in d.get('grf_predictor', [])]" || tail -20 "$OUT/bench_log.txt"
+    ;;
+  second)
+    # call 2 of 2 (same warm machine): the compiled predictor, the env-gap profile, cfg.compile_step (~7 min)
     GRFC_TIMEOUT=200 GRFC_ARGS="--grf-model c1,c1_imu" bash "$0" grfc > /dev/null 2>&1
     python -c "import json; d=json.load(open('$OUT/bench_grf_compiled.json')); [print(r) for r in d.get('grf_predictor', [])]" || tail -5 "$OUT/grfc_log.txt"
-    timeout 100 python scripts/profile_env_gap.py --num-envs 4096 --json "$OUT/gap.json" 2>&1 | grep -A3 '"graph_ms"'
+    timeout 120 python scripts/profile_env_gap.py --num-envs 4096 --json "$OUT/gap.json" 2>&1 | grep -A3 '"graph_ms"'
     # the torch side compiled inside the step graph (cfg.compile_step, opt-in, session 8; first step compiles)
-    timeout 150 python -m quietwalk_warp.cli bench env --device cuda:0 --num-envs 4096 --seconds 2 \
+    timeout 180 python -m quietwalk_warp.cli bench env --device cuda:0 --num-envs 4096 --seconds 2 \
       --env-set compile_step=true --json "$OUT/bench_compile_step.json" > /dev/null 2>&1
     python -c "import json; [print('compile_step', r) for r in json.load(open('$OUT/bench_compile_step.json'))['results']]"
     ;;
