@@ -15,6 +15,8 @@ ACTION_MODES = ("delta", "offset")
 FOOT_COLLISIONS = ("auto", "menagerie", "spheres")
 SOLVER_INTEGRATORS = ("implicitfast", "euler")
 SOLVER_JACOBIANS = ("auto", "dense", "sparse")
+SUBSTEP_MODES = ("mujoco", "newton")
+"""How a physics substep drives the solver (``G1EnvConfig.substep_mode``)."""
 
 
 @dataclass
@@ -131,6 +133,11 @@ class G1EnvConfig:
     solver_tolerance: float | None = None  # Newton-solver early-exit tolerance; None: MuJoCo's default (1e-8)
     solver_integrator: str = "implicitfast"  # MuJoCo integrator: "implicitfast" (joint damping implicit) or "euler"
     solver_warn_iterations: bool = False  # let mujoco_warp print each "iterations limit reached" (routine in RL)
+    # how a physics substep drives the solver: "mujoco" (mujoco_warp's data stepped directly: the Newton state pushed
+    # into it once per control step and pulled back, with forward kinematics, once at its end; PD torques and the
+    # feet's contact forces read and written in MuJoCo's arrays) or "newton" (SolverMuJoCo.step every substep: push,
+    # step, pull + FK, contact conversion and the contact sensor each time). Same physics (tested equal)
+    substep_mode: str = "mujoco"
     solver_jacobian: str = "auto"  # constraint Jacobian layout: "auto" (dense for the G1's 35 DOF), "dense", "sparse"
     njmax: int | None = None  # constraint rows per world; None: sized for the foot spheres (80 for the menagerie's)
     nconmax: int | None = None  # contacts per world; None: sized for the foot spheres (24 for the menagerie's)
@@ -159,7 +166,8 @@ class G1EnvConfig:
             isinstance(self.solver_tolerance, (int, float)) and 0 < self.solver_tolerance < 1
         ):
             raise ValueError(f"solver_tolerance: expected a number in (0, 1) or None, got {self.solver_tolerance!r}")
-        for name, options in (("solver_integrator", SOLVER_INTEGRATORS), ("solver_jacobian", SOLVER_JACOBIANS)):
+        for name, options in (("solver_integrator", SOLVER_INTEGRATORS), ("solver_jacobian", SOLVER_JACOBIANS),
+                              ("substep_mode", SUBSTEP_MODES)):
             if getattr(self, name) not in options:
                 raise ValueError(f"{name}: expected one of {options}, got {getattr(self, name)!r}")
         for name in ("njmax", "nconmax"):

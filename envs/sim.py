@@ -31,6 +31,7 @@ import warp as wp
 import newton
 
 from ..kernels.observations import launch_base_frame, launch_grf_accumulate, launch_imu, launch_sole_state
+from ..kernels.foot_contact import launch_foot_contact_force
 from ..kernels.impact import launch_impact_reward
 from ..kernels.pd import launch_pd
 from . import g1_model, surfaces
@@ -255,15 +256,18 @@ class G1Sim:
                 self.model, rigid_contact_max=self.solver.get_max_contact_count(), soft_contact_max=0
             )
             self.contacts = self.collision.contacts()
-            self.sensor = newton.sensors.SensorContact(
-                self.model, sensing_bodies=[f"*/{name}" for name in g1_model.FOOT_BODIES],
-                request_contact_attributes=False,
-            )  # fmt: skip
-            if self.sensor.total_force.shape[0] != 2 * n:
-                raise RuntimeError(f"contact sensor found {self.sensor.total_force.shape[0]} feet, expected {2 * n}")
-            self.observables = self.solver.observables(
-                contacts=self.contacts, kinds=self.sensor.solver_observable_kinds
-            )
+            if cfg.substep_mode == "newton":
+                self.sensor = newton.sensors.SensorContact(
+                    self.model, sensing_bodies=[f"*/{name}" for name in g1_model.FOOT_BODIES],
+                    request_contact_attributes=False,
+                )  # fmt: skip
+                if self.sensor.total_force.shape[0] != 2 * n:
+                    raise RuntimeError(f"contact sensor found {self.sensor.total_force.shape[0]} feet, expected {2 * n}")
+                self.observables = self.solver.observables(
+                    contacts=self.contacts, kinds=self.sensor.solver_observable_kinds
+                )
+            else:
+                self._setup_mujoco_substeps()
             kp, kd = g1_model.gains_per_joint(cfg.gains)
             limits = self.model.joint_effort_limit.numpy()[6 : 6 + g1_model.NUM_JOINTS].astype(np.float32)
             self.kp = wp.array(kp, dtype=float)
@@ -411,7 +415,64 @@ class G1Sim:
             self.notify()
 
     # ------------------------------------------------------------------------------------------------ stepping
+    def _setup_mujoco_substeps(self) -> None:
+        """``substep_mode="mujoco"``: the flat views of MuJoCo Warp's qpos / qvel / qfrc_applied the PD reads and
+        writes, the geom -> foot map of the contact-force kernel, and the substep's per-foot force buffer."""
+        solver, n = self.solver, self.cfg.num_envs
+        for name in ("mjw_model", "mjw_data", "_update_mjc_data", "_update_newton_state", "_mujoco_warp_step",
+                     "_scoped_mujoco_warp_execution", "mjc_body_to_newton"):  # fmt: skip
+            if not hasattr(solver, name):  # private SolverMuJoCo members of newton 1.8 (pinned)
+                raise RuntimeError(f"substep_mode='mujoco' needs SolverMuJoCo.{name} (newton 1.8); use 'newton'")
+        d = solver.mjw_data
+        self.mj_nq, self.mj_nv = d.qpos.shape[1], d.qvel.shape[1]
+        if (self.mj_nq, self.mj_nv) != (g1_model.COORDS_PER_WORLD, g1_model.DOFS_PER_WORLD):
+            raise RuntimeError(f"MuJoCo model has nq={self.mj_nq}, nv={self.mj_nv}; expected the G1's 36, 35")
+        self._mj_qpos, self._mj_qvel, self._mj_qfrc = d.qpos.flatten(), d.qvel.flatten(), d.qfrc_applied.flatten()
+        body_to_newton = solver.mjc_body_to_newton.numpy()[0]  # MuJoCo body -> Newton body of world 0 (-1: world)
+        geom_body = solver.mjw_model.geom_bodyid.numpy()
+        geom_foot = np.full(len(geom_body), -1, dtype=np.int32)
+        for foot, body in enumerate(self.foot_body):
+            geom_foot[body_to_newton[geom_body] == body] = foot
+        if not all((geom_foot == foot).any() for foot in (0, 1)):
+            raise RuntimeError(f"no MuJoCo collision geom on the foot bodies {g1_model.FOOT_BODIES}")
+        self.geom_foot = wp.array(geom_foot, dtype=int)
+        self.foot_fz = wp.zeros((n, 2), dtype=float)  # a substep's vertical force per foot [N] (zeroed after read)
+        solver.mjw_model.opt.timestep.fill_(self.cfg.sim_dt)
+
     def _substeps(self) -> None:
+        if self.cfg.substep_mode == "mujoco":
+            self._substeps_mujoco()
+        else:
+            self._substeps_newton()
+        self.update_frames()
+        self._launch_imu(reset_only=False)
+        launch_impact_reward(self.grf_max, self.impact_alpha, self.impact_reward_gt)
+
+    def _substeps_mujoco(self) -> None:
+        """The control step's substeps on MuJoCo Warp's data: push the Newton state once, then per substep the PD
+        on MuJoCo's qpos/qvel into its qfrc_applied, ``mujoco_warp.step`` and the feet's contact forces; pull the
+        state back (and forward kinematics) once. ``SolverMuJoCo.step`` does push, pull and FK every substep."""
+        cfg, solver = self.cfg, self.solver
+        d = solver.mjw_data
+        with solver._scoped_mujoco_warp_execution():
+            solver._update_mjc_data(d, self.model, self.state_0)
+            d.overflow.zero_()
+            for k in range(cfg.decimation):
+                launch_pd(
+                    self._mj_qpos, self._mj_qvel, self.q_des, self.kp, self.kd, self.effort_limit, self._mj_qfrc,
+                    self.torque, torque_mean=self.torque_mean, substep=k, substeps=cfg.decimation,
+                    coords_per_world=self.mj_nq, dofs_per_world=self.mj_nv,
+                )  # fmt: skip
+                solver._mujoco_warp_step()
+                if cfg.grf_every_substep or k == cfg.decimation - 1:
+                    launch_foot_contact_force(solver.mjw_model, d, self.geom_foot, self.foot_fz)
+                    launch_grf_accumulate(
+                        None, 0 if not cfg.grf_every_substep else k, cfg.decimation if cfg.grf_every_substep else 1,
+                        self.grf_last, self.grf_max, self.grf_mean, foot_fz=self.foot_fz,
+                    )  # fmt: skip
+            solver._update_newton_state(self.model, self.state_0, d, state_prev=self.state_0)
+
+    def _substeps_newton(self) -> None:
         cfg = self.cfg
         for k in range(cfg.decimation):
             launch_pd(
@@ -430,9 +491,6 @@ class G1Sim:
                     self.sensor.total_force, 0 if not cfg.grf_every_substep else k,
                     cfg.decimation if cfg.grf_every_substep else 1, self.grf_last, self.grf_max, self.grf_mean,
                 )  # fmt: skip
-        self.update_frames()
-        self._launch_imu(reset_only=False)
-        launch_impact_reward(self.grf_max, self.impact_alpha, self.impact_reward_gt)
 
     def _launch_imu(self, *, reset_only: bool) -> None:
         s, cfg = self.state_0, self.cfg

@@ -9,6 +9,7 @@ import warp as wp
 @wp.kernel
 def grf_accumulate_kernel(
     total_force: wp.array[wp.vec3],
+    foot_fz: wp.array2d[float],
     first: int,
     last: int,
     inv_substeps: float,
@@ -16,10 +17,17 @@ def grf_accumulate_kernel(
     grf_max: wp.array2d[float],
     grf_mean: wp.array2d[float],
 ):
-    """One thread per (world, foot). ``total_force`` holds the contact sensor's per-foot force [N], world frame,
-    ordered (world 0 left, world 0 right, world 1 left, ...). ``first``/``last`` flag the substep's position."""
+    """One thread per (world, foot). The substep's per-foot force comes from ``total_force`` (the contact sensor's
+    per-foot force [N], world frame, ordered world 0 left, world 0 right, world 1 left, ...) when given, else from
+    ``foot_fz`` (worlds, 2) [N] (``kernels.foot_contact``), which is zeroed here for the next substep.
+    ``first``/``last`` flag the substep's position."""
     w, f = wp.tid()
-    fz = wp.max(total_force[w * 2 + f][2], 0.0)
+    fz = float(0.0)
+    if total_force:
+        fz = wp.max(total_force[w * 2 + f][2], 0.0)
+    else:
+        fz = wp.max(foot_fz[w, f], 0.0)
+        foot_fz[w, f] = 0.0
     if first != 0:
         grf_max[w, f] = fz
         grf_mean[w, f] = fz * inv_substeps
@@ -30,13 +38,18 @@ def grf_accumulate_kernel(
         grf_last[w, f] = fz
 
 
-def launch_grf_accumulate(total_force, substep: int, substeps: int, grf_last, grf_max, grf_mean) -> None:
-    """Fold one substep's per-foot vertical force into the control step's last/max/mean buffers (worlds, 2)."""
+def launch_grf_accumulate(total_force, substep: int, substeps: int, grf_last, grf_max, grf_mean, *,
+                          foot_fz=None) -> None:
+    """Fold one substep's per-foot vertical force into the control step's last/max/mean buffers (worlds, 2): from
+    the sensor's ``total_force`` (2 * worlds,) vec3, or (``total_force`` None) from ``foot_fz`` (worlds, 2), which
+    this zeroes."""
+    if (total_force is None) == (foot_fz is None):
+        raise ValueError("launch_grf_accumulate: give exactly one of total_force and foot_fz")
     worlds = grf_last.shape[0]
     wp.launch(
         grf_accumulate_kernel,
         dim=(worlds, 2),
-        inputs=[total_force, int(substep == 0), int(substep == substeps - 1), 1.0 / substeps],
+        inputs=[total_force, foot_fz, int(substep == 0), int(substep == substeps - 1), 1.0 / substeps],
         outputs=[grf_last, grf_max, grf_mean],
         device=grf_last.device,
     )

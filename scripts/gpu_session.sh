@@ -39,11 +39,15 @@ case "$mode" in
     ;;
   second)
     # call 2 of 2 (same warm machine): the compiled predictor, the env-gap profile, cfg.compile_step (~7 min)
-    GRFC_TIMEOUT=200 GRFC_ARGS="--grf-model c1,c1_imu" bash "$0" grfc > /dev/null 2>&1
+    # the env with SolverMuJoCo.step every substep (substep_mode=newton, the default before session 9) beside raw
+    timeout 90 python -m quietwalk_warp.cli bench env --device cuda:0 --num-envs 4096 --seconds 2 \
+      --env-set substep_mode=newton --json "$OUT/bench_newton_substeps.json" > /dev/null 2>&1
+    python -c "import json; [print('newton substeps', r) for r in json.load(open('$OUT/bench_newton_substeps.json'))['results']]"
+    GRFC_TIMEOUT=170 GRFC_ARGS="--grf-model c1,c1_imu" bash "$0" grfc > /dev/null 2>&1
     python -c "import json; d=json.load(open('$OUT/bench_grf_compiled.json')); [print(r) for r in d.get('grf_predictor', [])]" || tail -5 "$OUT/grfc_log.txt"
-    timeout 120 python scripts/profile_env_gap.py --num-envs 4096 --json "$OUT/gap.json" 2>&1 | grep -A3 '"graph_ms"'
+    timeout 100 python scripts/profile_env_gap.py --num-envs 4096 --json "$OUT/gap.json" 2>&1 | grep -A3 '"graph_ms"'
     # the torch side compiled inside the step graph (cfg.compile_step, opt-in, session 8; first step compiles)
-    timeout 180 python -m quietwalk_warp.cli bench env --device cuda:0 --num-envs 4096 --seconds 2 \
+    timeout 150 python -m quietwalk_warp.cli bench env --device cuda:0 --num-envs 4096 --seconds 2 \
       --env-set compile_step=true --json "$OUT/bench_compile_step.json" > /dev/null 2>&1
     python -c "import json; [print('compile_step', r) for r in json.load(open('$OUT/bench_compile_step.json'))['results']]"
     ;;
