@@ -1,5 +1,7 @@
 """The physics side of the G1 env: Newton model -> SolverMuJoCo (mujoco_warp) -> states/control, one captured graph
-per control step (explicit PD + solver step + contact-force readout, every substep).
+per control step (explicit PD + solver step + the feet's contact forces, every substep). ``substep_mode="mujoco"``
+(default) steps mujoco_warp's data directly between one state push and one pull (+ FK) per control step;
+``"newton"`` calls ``SolverMuJoCo.step`` (push, step, pull + FK, contact conversion, contact sensor) every substep.
 
 Buffers are Warp arrays; ``G1Env`` views them with ``wp.to_torch`` (same memory, no copies).
 
