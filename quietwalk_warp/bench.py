@@ -104,7 +104,8 @@ def bench_env(device: str, num_envs: int, seconds: float = 3.0, env_overrides: d
     driven only by the PD kernel holding the default pose (so contacts stay those of a standing robot) -- no contact
     readout, no env logic. Env: ``G1Env.step`` with fixed random actions (resets included, as in training). Then,
     every world at raw's standing pose, the env holding it (zero offset action) and its physics alone (``sim.step``):
-    ``env_physics_holding_over_raw`` and ``env_torch_side_ms`` split the holding gap into physics and torch side.
+    ``env_physics_holding_over_raw`` and ``env_torch_side_ms`` split the holding gap into physics and torch side;
+    ``env_physics_random_over_raw`` and ``env_torch_side_random_ms`` do the same beside the random-action steps.
     """
     import torch
     import warp as wp
@@ -132,8 +133,10 @@ def bench_env(device: str, num_envs: int, seconds: float = 3.0, env_overrides: d
     env.reset()
     gen = torch.Generator(device=env.device).manual_seed(0)
     actions = 0.3 * torch.randn(num_envs, env.num_actions, device=env.device, generator=gen)
+    # "physics" beside the random-action steps: sim.step alone in the state those steps keep (flailing, falling
+    # and freshly reset worlds), so the random-action gap too splits into physics and the rest (torch side, resets)
     times = _time_interleaved({"raw": lambda: wp.capture_launch(raw_graph, stream=env._stream),
-                               "env": lambda: env.step(actions)}, device, 2 * seconds)  # fmt: skip
+                               "env": lambda: env.step(actions), "physics": sim.step}, device, 2 * seconds)  # fmt: skip
     raw_s, env_s = times["raw"], times["env"]
     # the same env holding its pose (offset actions, zero action: no falls, no resets), every world reset to the
     # exact standing pose the raw worlds hold (no joint noise, heading 0): the same physical state, the env's overhead
@@ -150,6 +153,8 @@ def bench_env(device: str, num_envs: int, seconds: float = 3.0, env_overrides: d
         "raw_newton_steps_per_s": round(num_envs / raw_s, 1),
         "env_steps_per_s": round(num_envs / env_s, 1),
         "env_over_raw": round(raw_s / env_s, 3),
+        "env_physics_random_over_raw": round(raw_s / times["physics"], 3),
+        "env_torch_side_random_ms": round((env_s - times["physics"]) * 1e3, 3),  # per step: torch side + resets
         "env_holding_steps_per_s": round(num_envs / hold_s["env"], 1),
         "env_holding_over_raw": round(hold_s["raw"] / hold_s["env"], 3),
         "env_physics_holding_over_raw": round(hold_s["raw"] / hold_s["physics"], 3),
