@@ -14,7 +14,7 @@
 #   bash scripts/gpu_session.sh profile          # the env step's torch ops and their device times at 4,096 worlds
 #   bash scripts/gpu_session.sh finish           # play metrics + walking GRF datasets (<16 MiB each) -> $OUT
 #   bash scripts/gpu_session.sh first            # call 1: check, bench at 4,096 + 8,192 worlds (c1 + c1_imu) -> $OUT
-#   bash scripts/gpu_session.sh second           # call 2: the compiled predictor, the env-gap profile, compile_step
+#   bash scripts/gpu_session.sh second           # call 2: both substep modes, the compiled predictor, compile_step
 set -uo pipefail
 mode=${1:-bench}
 RUN=${RUN:-/tmp/qw/d1}
@@ -38,18 +38,20 @@ case "$mode" in
     python -c "import json; d=json.load(open('$OUT/bench.json')); print(d['device_name']); [print(r) for r in d['results']]; [print(r) for r in d.get('grf_predictor', [])]" || tail -20 "$OUT/bench_log.txt"
     ;;
   second)
-    # call 2 of 2 (same warm machine): the compiled predictor, the env-gap profile, cfg.compile_step (~7 min)
-    # the env with SolverMuJoCo.step every substep (substep_mode=newton, the default before session 9) beside raw
-    timeout 90 python -m quietwalk_warp.cli bench env --device cuda:0 --num-envs 4096 --seconds 2 \
-      --env-set substep_mode=newton --json "$OUT/bench_newton_substeps.json" > /dev/null 2>&1
-    python -c "import json; [print('newton substeps', r) for r in json.load(open('$OUT/bench_newton_substeps.json'))['results']]"
+    # call 2 (same or a fresh machine, ~7 min): both substep modes at 4,096 worlds (the random-action gap split too),
+    # the compiled predictor, cfg.compile_step; the env-gap profile only with GAP=1
+    for mode in mujoco newton; do
+      timeout 80 python -m quietwalk_warp.cli bench env --device cuda:0 --num-envs 4096 --seconds 2 \
+        --env-set substep_mode=$mode --json "$OUT/bench_env_$mode.json" > /dev/null 2>&1
+      python -c "import json; [print('$mode', r) for r in json.load(open('$OUT/bench_env_$mode.json'))['results']]"
+    done
     GRFC_TIMEOUT=170 GRFC_ARGS="--grf-model c1,c1_imu" bash "$0" grfc > /dev/null 2>&1
     python -c "import json; d=json.load(open('$OUT/bench_grf_compiled.json')); [print(r) for r in d.get('grf_predictor', [])]" || tail -5 "$OUT/grfc_log.txt"
-    timeout 100 python scripts/profile_env_gap.py --num-envs 4096 --json "$OUT/gap.json" 2>&1 | grep -A3 '"graph_ms"'
     # the torch side compiled inside the step graph (cfg.compile_step, opt-in, session 8; first step compiles)
     timeout 150 python -m quietwalk_warp.cli bench env --device cuda:0 --num-envs 4096 --seconds 2 \
       --env-set compile_step=true --json "$OUT/bench_compile_step.json" > /dev/null 2>&1
     python -c "import json; [print('compile_step', r) for r in json.load(open('$OUT/bench_compile_step.json'))['results']]"
+    [ -z "${GAP:-}" ] || timeout 100 python scripts/profile_env_gap.py --num-envs 4096 --json "$OUT/gap.json" 2>&1 | grep -A3 '"graph_ms"'
     ;;
   finish)
     CK="$RUN/checkpoint.pt"
