@@ -163,3 +163,15 @@ def test_train_grf_predictor_takes_shipped_names(tmp_path, capsys):
     assert main(base + ["--grf-predictor", "c1"]) == 0
     assert main(base + ["--grf-predictor", str(tmp_path / "missing.pt")]) == 2
     assert "missing.pt" in capsys.readouterr().err
+
+
+def test_grf_compile_default_follows_the_device():
+    """train's --grf-compile: as given, else on for CUDA envs (faster there, measured) and off on the CPU."""
+    import argparse
+
+    from quietwalk_warp.rl.commands import _grf_compile
+
+    assert _grf_compile(argparse.Namespace(grf_compile=None), "cuda:0") is True
+    assert _grf_compile(argparse.Namespace(grf_compile=None), "cpu") is False
+    assert _grf_compile(argparse.Namespace(grf_compile=False), "cuda:0") is False
+    assert _grf_compile(argparse.Namespace(grf_compile=True), "cpu") is True

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import dataclasses
 import json
 from pathlib import Path
@@ -35,6 +36,12 @@ def apply_overrides(cfg, overrides: list[str]):
     return cfg
 
 
+def _grf_compile(args, device: str) -> bool:
+    """``--grf-compile`` as given, else on for a CUDA env (measured faster there), off on the CPU."""
+    flag = getattr(args, "grf_compile", None)
+    return bool(flag) if flag is not None else str(device).startswith("cuda")
+
+
 def _train(args) -> int:
     from .config import PRESETS
     from .train import Trainer
@@ -59,7 +66,7 @@ def _train(args) -> int:
         from ..models import grf_model_path
 
         predictor = GRFPredictor.from_checkpoint(grf_model_path(args.grf_predictor), cfg.env.device,
-                                                 compile=bool(getattr(args, "grf_compile", False)))
+                                                 compile=_grf_compile(args, cfg.env.device))
         grf_provider = predictor.grf_provider()  # the env's histories in the layout the model reads
     if args.dry_run:
         from .distributed import rank_info
@@ -130,8 +137,10 @@ def register(sub) -> None:
     p.add_argument("--grf-predictor", default=None,
                    help="frozen GRF PINN feeding the impact reward: a checkpoint path or a shipped model "
                    "(c1, c1_tau, c1_imu)")
-    p.add_argument("--grf-compile", action="store_true",
-                   help="torch.compile the GRF predictor (fewer, fused kernels; the first step compiles)")
+    p.add_argument("--grf-compile", action=argparse.BooleanOptionalAction, default=None,
+                   help="torch.compile the GRF predictor (fewer, fused kernels; the first step compiles; a failed "
+                   "compile falls back to eager with a warning). Default: on for a CUDA env (H100, 4,096 worlds: "
+                   "0.68 ms per call, 3.4 %% of an env step, vs 1.23 ms eager), off on the CPU")
     p.add_argument("--distributed", action="store_true", help="multi-GPU through torchrun (NCCL; gloo on cpu)")
     p.add_argument("--dry-run", action="store_true", help="print the resolved per-rank config and exit")
     p.set_defaults(func=_train)
