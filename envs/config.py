@@ -120,13 +120,14 @@ class G1EnvConfig:
     use_graph: bool = True  # capture the physics substeps in a graph (CUDA graph, or Warp's CPU graph)
     # CUDA: capture the whole env step (physics, rewards, terminations, resets, observations) in one CUDA graph,
     # replayed per step: no Python dispatch of the torch side's ~250 small ops (measured: ~1 % of the step at 4,096
-    # worlds on an H200); their kernels remain, ~1.4 ms of device time per step there (session 8 profile)
+    # worlds on an H200); their kernels remain, 0.67 ms per step holding on an H100 (session 9, `bench env`)
     capture_step: bool = True
     compile_rewards: bool = False  # torch.compile the reward terms (fused kernels; the first step compiles, ~10 s)
     # torch.compile the whole torch side of the step (rewards, terminations, resets, commands, observations; the Warp
     # physics, reset kernels and a GRF provider stay eager, as graph breaks): fewer, fused kernels for the step graph
-    # (opt-in; on the 2-core CPU slower, 8.4 vs 7.3 ms per step at 4 worlds, its CPU-only host-sync shortcuts breaking
-    # the graphs; on a GPU not yet measured: `bench env --env-set compile_step=true`)
+    # (opt-in; on an H100 at 4,096 worlds it halves the torch side, 0.67 -> 0.31 ms holding, 1.03 -> 0.65 ms with
+    # random actions: +3 % / +2 % steps/s, session 9; on the 2-core CPU slower, 8.4 vs 7.3 ms per step at 4 worlds,
+    # its CPU-only host-sync shortcuts breaking the graphs)
     compile_step: bool = False
     solver_iterations: int = 10
     solver_ls_iterations: int = 20
