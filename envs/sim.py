@@ -48,7 +48,9 @@ from .sim_build import (  # noqa: F401  (FootwearSpec, footwear_spec, MENAGERIE_
 
 
 class G1Sim:
-    """Newton model, solver, double-buffered state, contacts, foot contact sensor and the per-step buffers.
+    """Newton model, solver, state (double-buffered for ``substep_mode="newton"``), the feet's contact-force readout
+    (``"mujoco"``: ``geom_foot`` (ngeom,) and ``foot_fz`` (N, 2) of ``kernels.foot_contact``; ``"newton"``: contacts,
+    observables and Newton's contact sensor) and the per-step buffers.
 
     Attributes (Warp arrays, N = num worlds):
         q_des (N, 29) [rad] PD targets; kp, kd, effort_limit (29,) gains [N m/rad, N m s/rad] and limits [N m];
