@@ -45,12 +45,14 @@ def _max_diff(a, b) -> float:
 
 
 @cuda
-def test_cuda_step_graph_matches_the_eager_step_with_resets():
+@pytest.mark.parametrize("compile_step", [False, True])
+def test_cuda_step_graph_matches_the_eager_step_with_resets(compile_step):
     """Against an eager env of the same seed: the random draws (commands, reset poses, noise) and every termination
     are identical; observations and rewards agree closely over the first steps of each episode. (Not over whole
     episodes: the contact solver's float sums are not bitwise reproducible on a GPU, and two eager runs of the same
-    seed also part after a few contact events -- measured on an H200: ~1e-5 for 4-11 steps, then up to 1.4.)"""
-    graphed, eager = _make(True, 64), _make(False, 64)
+    seed also part after a few contact events -- measured on an H200: ~1e-5 for 4-11 steps, then up to 1.4.) With
+    ``compile_step`` the graphed env's torch side is torch.compile'd inside the graph (the eager env is not)."""
+    graphed, eager = _make(True, 64, compile_step=compile_step), _make(False, 64)
     gen = torch.Generator(device="cuda:0").manual_seed(0)
     earlier, rows = None, []
     for i in range(45):  # 0.4 s episodes (20 steps): two rounds of time-out resets
@@ -74,8 +76,9 @@ def test_cuda_step_graph_matches_the_eager_step_with_resets():
 
 
 @cuda
-def test_cuda_step_graph_recaptures_after_a_config_change():
-    graphed, eager = _pair(num_envs=16)
+@pytest.mark.parametrize("compile_step", [False, True])
+def test_cuda_step_graph_recaptures_after_a_config_change(compile_step):
+    graphed, eager = _make(True, 16, compile_step=compile_step), _make(False, 16)
     zeros = torch.zeros(16, 29, device="cuda:0")
     results = []
     for env in (graphed, eager):
