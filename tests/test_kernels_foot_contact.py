@@ -51,11 +51,13 @@ def test_foot_contact_force_matches_sensor(device, footwear):
 
 
 @pytest.mark.parametrize("device", DEVICES)
-def test_substep_modes_step_the_same_physics(device):
+@pytest.mark.parametrize("every_substep", [True, False])
+def test_substep_modes_step_the_same_physics(device, every_substep):
     """'mujoco' (state pushed and pulled once per control step) and 'newton' (SolverMuJoCo.step every substep)
-    agree to float32 rounding over 30 steps of random actions, GRF included."""
+    agree to float32 rounding over 30 steps of random actions, GRF included (read every substep, or the last only)."""
     runs = [
-        _random_steps(G1Env(g1_flat(num_envs=4, device=device, seed=1, substep_mode=mode)), 30)
+        _random_steps(G1Env(g1_flat(num_envs=4, device=device, seed=1, substep_mode=mode,
+                                    grf_every_substep=every_substep)), 30)  # fmt: skip
         for mode in ("newton", "mujoco")
     ]
     for step, (a, b) in enumerate(zip(*runs)):
