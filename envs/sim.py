@@ -47,6 +47,17 @@ from .sim_build import (  # noqa: F401  (FootwearSpec, footwear_spec, MENAGERIE_
 )
 
 
+def foot_geom_map(solver, foot_body) -> np.ndarray:
+    """(ngeom,) int32: for each geom of MuJoCo Warp's per-world template, the foot (0 left, 1 right) whose Newton
+    body ``foot_body[f]`` carries it, else -1 (``kernels.foot_contact``'s ``geom_foot``)."""
+    body_to_newton = solver.mjc_body_to_newton.numpy()[0]  # MuJoCo body -> Newton body of world 0 (-1: world)
+    geom_body = solver.mjw_model.geom_bodyid.numpy()
+    geom_foot = np.full(len(geom_body), -1, dtype=np.int32)
+    for foot, body in enumerate(foot_body):
+        geom_foot[body_to_newton[geom_body] == body] = foot
+    return geom_foot
+
+
 class G1Sim:
     """Newton model, solver, state (double-buffered for ``substep_mode="newton"``), the feet's contact-force readout
     (``"mujoco"``: ``geom_foot`` (ngeom,) and ``foot_fz`` (N, 2) of ``kernels.foot_contact``; ``"newton"``: contacts,
@@ -285,11 +296,7 @@ class G1Sim:
         if (self.mj_nq, self.mj_nv) != (g1_model.COORDS_PER_WORLD, g1_model.DOFS_PER_WORLD):
             raise RuntimeError(f"MuJoCo model has nq={self.mj_nq}, nv={self.mj_nv}; expected the G1's 36, 35")
         self._mj_qpos, self._mj_qvel, self._mj_qfrc = d.qpos.flatten(), d.qvel.flatten(), d.qfrc_applied.flatten()
-        body_to_newton = solver.mjc_body_to_newton.numpy()[0]  # MuJoCo body -> Newton body of world 0 (-1: world)
-        geom_body = solver.mjw_model.geom_bodyid.numpy()
-        geom_foot = np.full(len(geom_body), -1, dtype=np.int32)
-        for foot, body in enumerate(self.foot_body):
-            geom_foot[body_to_newton[geom_body] == body] = foot
+        geom_foot = foot_geom_map(solver, self.foot_body)
         if not all((geom_foot == foot).any() for foot in (0, 1)):
             raise RuntimeError(f"no MuJoCo collision geom on the foot bodies {g1_model.FOOT_BODIES}")
         self.geom_foot = wp.array(geom_foot, dtype=int)
@@ -321,12 +328,9 @@ class G1Sim:
                     coords_per_world=self.mj_nq, dofs_per_world=self.mj_nv,
                 )  # fmt: skip
                 solver._mujoco_warp_step()
-                if cfg.grf_every_substep or k == cfg.decimation - 1:
+                if self._reads_grf(k):
                     launch_foot_contact_force(solver.mjw_model, d, self.geom_foot, self.foot_fz)
-                    launch_grf_accumulate(
-                        None, 0 if not cfg.grf_every_substep else k, cfg.decimation if cfg.grf_every_substep else 1,
-                        self.grf_last, self.grf_max, self.grf_mean, foot_fz=self.foot_fz,
-                    )  # fmt: skip
+                    self._accumulate_grf(k, foot_fz=self.foot_fz)
             solver._update_newton_state(self.model, self.state_0, d, state_prev=self.state_0)
 
     def _substeps_newton(self) -> None:
@@ -336,7 +340,7 @@ class G1Sim:
                 self.state_0.joint_q, self.state_0.joint_qd, self.q_des, self.kp, self.kd, self.effort_limit,
                 self.control.joint_f, self.torque, torque_mean=self.torque_mean, substep=k, substeps=cfg.decimation,
             )  # fmt: skip
-            read = cfg.grf_every_substep or k == cfg.decimation - 1
+            read = self._reads_grf(k)
             self.solver.step(
                 self.state_0, self.state_1, self.control, self.contacts, cfg.sim_dt,
                 observables=self.observables if read else None,
@@ -344,10 +348,19 @@ class G1Sim:
             self.state_0, self.state_1 = self.state_1, self.state_0
             if read:
                 self.sensor.update(self.state_0, self.contacts, observables=self.observables)
-                launch_grf_accumulate(
-                    self.sensor.total_force, 0 if not cfg.grf_every_substep else k,
-                    cfg.decimation if cfg.grf_every_substep else 1, self.grf_last, self.grf_max, self.grf_mean,
-                )  # fmt: skip
+                self._accumulate_grf(k, total_force=self.sensor.total_force)
+
+    def _reads_grf(self, k: int) -> bool:
+        """Whether substep ``k`` reads the feet's contact forces (every substep, or the last with
+        ``grf_every_substep=False``)."""
+        return self.cfg.grf_every_substep or k == self.cfg.decimation - 1
+
+    def _accumulate_grf(self, k: int, *, total_force=None, foot_fz=None) -> None:
+        """Fold substep ``k``'s per-foot forces (the sensor's ``total_force`` or ``foot_fz``) into grf_last/max/mean:
+        over all substeps, or as the only reading of the step with ``grf_every_substep=False``."""
+        every = self.cfg.grf_every_substep
+        launch_grf_accumulate(total_force, k if every else 0, self.cfg.decimation if every else 1, self.grf_last,
+                              self.grf_max, self.grf_mean, foot_fz=foot_fz)  # fmt: skip
 
     def _launch_imu(self, *, reset_only: bool) -> None:
         s, cfg = self.state_0, self.cfg

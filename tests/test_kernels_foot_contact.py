@@ -8,6 +8,7 @@ import warp as wp
 from conftest import DEVICES
 from quietwalk_warp.envs.config import g1_flat
 from quietwalk_warp.envs.g1 import G1Env
+from quietwalk_warp.envs.sim import foot_geom_map
 from quietwalk_warp.kernels.foot_contact import foot_contact_force_reference, launch_foot_contact_force
 
 
@@ -32,11 +33,7 @@ def test_foot_contact_force_matches_sensor(device, footwear):
     sim = env.sim
     d, m = sim.solver.mjw_data, sim.solver.mjw_model
     assert int(d.nacon.numpy()[0]) > 0
-    geom_body = m.geom_bodyid.numpy()
-    body_to_newton = sim.solver.mjc_body_to_newton.numpy()[0]
-    geom_foot = np.full(len(geom_body), -1, dtype=np.int32)
-    for foot, body in enumerate(sim.foot_body):
-        geom_foot[body_to_newton[geom_body] == body] = foot
+    geom_foot = foot_geom_map(sim.solver, sim.foot_body)  # (the 'newton' mode builds no map of its own)
     fz = wp.zeros((3, 2), dtype=float, device=device)
     launch_foot_contact_force(m, d, wp.array(geom_foot, dtype=int, device=device), fz)
     sensor = sim.sensor.total_force.numpy().reshape(3, 2, 3)[..., 2]
