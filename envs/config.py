@@ -149,7 +149,15 @@ class DomainRandConfig:
 
 @dataclass
 class G1EnvConfig:
-    """The G1 velocity-tracking environment (paper: 500 Hz physics, 50 Hz policy, 6-frame history, Delta-q actions)."""
+    """The G1 velocity-tracking environment (paper: 500 Hz physics, 50 Hz policy, 6-frame history, Delta-q actions).
+
+    Terrains: ``terrain`` is one name or a tuple of names cycled over the worlds (world i on ``terrain[i % len]``).
+    Each distinct name is one ``terrain_size`` square tile of one shared heightfield (``envs.surfaces.terrain_grid``:
+    tile k centred at (0, k * terrain_size), every tile at the finest ``cell`` of the named presets); a world spawns
+    at its tile's centre (``G1Env.spawn_origin``) with its terrain's contact preset. Memory: Newton meshes the field
+    at ``finalize``, about 0.5 GB of host memory per 1e6 cells, cells = tiles x (terrain_size / cell)^2: one 10 m
+    gravel tile (1 cm) = 1 M cells; the five terrains at 10 m, all at 1 cm = 5 M cells = 2.5 GB.
+    """
 
     num_envs: int = 4
     device: str = "cpu"
@@ -169,8 +177,9 @@ class G1EnvConfig:
     foot_collision: str = "auto"  # "menagerie" (4 spheres, barefoot only), "spheres" (8 per foot, any footwear), "auto"
     sole_compliance: bool = False  # shoe sole spring in series with the floor (beyond the paper; off by default)
     surface: tuple[str, ...] = ("flat",)  # per-world surface presets (envs.surfaces.SURFACES), cycled over the worlds
-    terrain: str | None = None  # rough terrain for all worlds (envs.surfaces.TERRAINS), replacing the ground plane
-    terrain_size: float = 10.0  # [m] side of the square terrain heightfield at the origin (~0.5 GB per 1e6 cells)
+    # rough terrain(s) replacing the ground plane (envs.surfaces.TERRAINS): a name for every world, or names cycled
+    terrain: str | tuple[str, ...] | None = None
+    terrain_size: float = 10.0  # [m] side of each square terrain tile (~0.5 GB per 1e6 cells: class docstring)
     reset_joint_noise: float = 0.1  # [rad] uniform half-width around the default pose at reset
     reset_yaw: bool = True  # random initial heading
     termination_height: float = 0.45  # [m] pelvis below this ends the episode (fall)
@@ -316,13 +325,17 @@ class G1EnvConfig:
         if self.record_substeps and not self.grf_every_substep:
             raise ValueError("record_substeps: needs grf_every_substep=True (the forces of every substep)")
         validate_names(self.surface, "surface", SURFACES)
-        if self.terrain is not None:
+        if isinstance(self.terrain, str):
             if self.terrain not in TERRAINS:
                 raise ValueError(f"terrain: unknown terrain {self.terrain!r}; known: {sorted(TERRAINS)}")
-            if tuple(self.surface) != ("flat",):
-                preset = TERRAINS[self.terrain].surface
-                raise ValueError(f"surface: leave it at ('flat',) with a terrain (terrain {self.terrain!r} sets the "
-                                 f"contact preset {preset!r}); got {self.surface!r}")  # fmt: skip
+        elif isinstance(self.terrain, (tuple, list)):
+            validate_names(self.terrain, "terrain", TERRAINS)
+        elif self.terrain is not None:
+            raise ValueError(f"terrain: expected a name, a non-empty tuple of names or None, got {self.terrain!r}")
+        if self.terrain is not None and tuple(self.surface) != ("flat",):
+            presets = sorted({TERRAINS[t].surface for t in self.terrain_tiles()})
+            raise ValueError(f"surface: leave it at ('flat',) with a terrain (terrain {self.terrain!r} sets the "
+                             f"contact preset(s) {presets}); got {self.surface!r}")  # fmt: skip
         _positive_float(self.terrain_size, "terrain_size")
         if self.terrain_size < 1.0:
             raise ValueError(f"terrain_size: must be >= 1 m, got {self.terrain_size}")
@@ -333,12 +346,25 @@ class G1EnvConfig:
         return assign_per_world(spec, self.num_envs)
 
     def surface_per_world(self) -> list[str]:
-        """Surface preset of each world: the terrain's contact preset, else ``surface`` cycled over the worlds."""
+        """Surface preset of each world: its terrain's contact preset, else ``surface`` cycled over the worlds."""
         if self.terrain is not None:
             from .surfaces import TERRAINS
 
-            return [TERRAINS[self.terrain].surface] * self.num_envs
+            return [TERRAINS[t].surface for t in self.terrain_per_world()]
         return assign_per_world(self.surface, self.num_envs)
+
+    def terrain_tiles(self) -> tuple[str, ...]:
+        """The heightfield's tiles: ``terrain``'s distinct names in first-appearance order (() without a terrain)."""
+        if self.terrain is None:
+            return ()
+        return (self.terrain,) if isinstance(self.terrain, str) else tuple(dict.fromkeys(self.terrain))
+
+    def terrain_per_world(self) -> list[str] | None:
+        """Terrain name of each world (``terrain`` cycled over the worlds), or None without a terrain."""
+        if self.terrain is None:
+            return None
+        names = (self.terrain,) if isinstance(self.terrain, str) else tuple(self.terrain)
+        return assign_per_world(names, self.num_envs)
 
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)
@@ -356,7 +382,7 @@ class G1EnvConfig:
         for k, typ in sub.items():
             if k in d and isinstance(d[k], dict):
                 d[k] = _dataclass_from_dict(typ, d[k], k)
-        for k in ("footwear", "surface"):
+        for k in ("footwear", "surface", "terrain"):
             if k in d and isinstance(d[k], list):
                 d[k] = tuple(d[k])
         return cls(**d)

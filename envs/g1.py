@@ -55,8 +55,8 @@ class G1Env(EnvViews, EpisodeLog, VecEnv):
 
     Read-only properties (``envs.views.EnvViews``): body_poses (N, B, 7) [m, quat xyzw], body_positions (N, B, 3)
     [m], body_names, foot_body_index, sim_dt [s], world_mass_kg (N,) [kg], touchdown_speed (N, 2) [m/s], sole_drop
-    (N,) [m]; ``add_base_velocity(dv)`` pushes. Code outside ``envs/`` reads the env through these and the views
-    above, not through ``sim`` or underscored attributes.
+    (N,) [m], spawn_origin (N, 2) [m]; ``add_base_velocity(dv)`` pushes. Code outside ``envs/`` reads the env
+    through these and the views above, not through ``sim`` or underscored attributes.
     """
 
     def __init__(self, cfg: G1EnvConfig, *, grf_provider: Callable[[G1Env], torch.Tensor] | None = None):
@@ -168,6 +168,7 @@ class G1Env(EnvViews, EpisodeLog, VecEnv):
         self.footwear = list(self.sim.footwear)  # per-world names (set_footwear switches them at reset)
         self.surface = list(self.sim.surface)
         self._sole_drop = torch.as_tensor(self.sim.sole_drop, device=d)
+        self._spawn_origin = torch.as_tensor(self.sim.spawn_origin, device=d)
         self.domain_rand = DomainRandomizer(self, cfg)
         self._sensed_prev = None  # the previous step's sensed frame (observation latency)
         self._impact_forces_used = None  # (N, 2) [N] the forces the impact term penalised in the last step
@@ -318,6 +319,7 @@ class G1Env(EnvViews, EpisodeLog, VecEnv):
         q = self.default_q + (2.0 * self._rand(n, g1_model.NUM_JOINTS) - 1.0) * cfg.reset_joint_noise
         yaw = (2.0 * self._rand(n) - 1.0) * math.pi if cfg.reset_yaw else torch.zeros(n, device=self.device)
         root = torch.zeros(n, 7, device=self.device)
+        root[:, :2] = self._spawn_origin
         root[:, 2] = g1_model.DEFAULT_PELVIS_HEIGHT + self.sole_drop
         root[:, 5], root[:, 6] = torch.sin(0.5 * yaw), torch.cos(0.5 * yaw)
         new_q = torch.cat([root, q], dim=1)

@@ -18,7 +18,8 @@ Footwear and surfaces (per world, one vectorized model):
 * Switching footwear between episodes (curriculum) is the same write at a world's reset (``G1Env.set_footwear``).
 * A world's surface (``envs.surfaces``) is written on its foot spheres: friction, ``solref`` (raw MuJoCo values),
   ``solimp``. With ``sole_compliance`` the shoe's sole spring is put in series with the floor.
-* ``terrain``: one seeded heightfield for all worlds in place of the ground plane.
+* ``terrain``: one seeded heightfield in place of the ground plane, a square tile per distinct terrain name
+  (``surfaces.terrain_grid``); each world starts at its terrain's tile centre (``spawn_origin``).
 """
 
 from __future__ import annotations
@@ -77,7 +78,8 @@ class G1Sim:
         vertical force (what grf_max/grf_mean fold) and sole-centre height at the substep's end; else None.
 
     Footwear and surfaces (host side, per world): ``footwear``/``surface`` (N,) names, ``sole_drop`` (N,) [m],
-    ``world_mass`` (N,) [kg], ``foot_shapes`` (N, 2, K) shape indices, ``foot_collision``, ``spheres_per_foot`` K.
+    ``world_mass`` (N,) [kg], ``foot_shapes`` (N, 2, K) shape indices, ``foot_collision``, ``spheres_per_foot`` K,
+    ``spawn_origin`` (N, 2) float32 [m] the xy each world is reset to (its terrain tile's centre; 0 on flat ground).
     """
 
     def __init__(self, cfg: G1EnvConfig):
@@ -94,12 +96,18 @@ class G1Sim:
             shapes_per_world = robot.shape_count
             scene = newton.ModelBuilder()
             scene.replicate(robot, n)
+            self.spawn_origin = np.zeros((n, 2), dtype=np.float32)
             if cfg.terrain is None:
                 scene.add_ground_plane()
             else:
-                heights, half = surfaces.terrain_heights(cfg.terrain, cfg.terrain_size, cfg.seed)
-                scene.add_shape_heightfield(heightfield=newton.Heightfield(
-                    data=heights, nrow=heights.shape[0], ncol=heights.shape[1], hx=half, hy=half))  # fmt: skip
+                grid = surfaces.terrain_grid(cfg.terrain_tiles(), cfg.terrain_size, cfg.seed)
+                tile = {name: k for k, name in enumerate(grid.names)}
+                self.spawn_origin[:] = grid.tile_origins[[tile[t] for t in cfg.terrain_per_world()]]
+                h = grid.heights
+                scene.add_shape_heightfield(
+                    xform=wp.transform((*grid.center, 0.0), wp.quat_identity()),
+                    heightfield=newton.Heightfield(data=h, nrow=h.shape[0], ncol=h.shape[1], hx=grid.half_extent[0],
+                                                   hy=grid.half_extent[1]))  # fmt: skip
             self.model = scene.finalize(device=self.device)
             self.foot_shapes = foot_shapes[None] + shapes_per_world * np.arange(n)[:, None, None]
             self._check_foot_shapes()

@@ -35,10 +35,18 @@ Stiffness model (indoor floors; † marks an estimate, not a measurement):
 * ``flat`` is the simulator default the paper's runs use: MuJoCo's solref (0.02 s, 1.0) (omega = 50 rad/s, much
   softer than any real floor) and the menagerie foot friction 0.6.
 
-Terrains (``TERRAINS``) are one heightfield for all worlds (the robots all start at the origin), seeded, with an
-outdoor contact preset (grass soft; gravel, stone, asphalt). The field is ``terrain_size`` wide: a robot that walks
-off it falls (its episode ends). Cost: (size / cell)^2 cells; Newton's ``finalize`` meshes the field and needs about
-0.5 GB of host memory per million cells (1 cm gravel or cobblestone: 10 m -> 1 M cells; 20 m -> 4 GB).
+Terrains (``TERRAINS``) are seeded heightfields with an outdoor contact preset (grass soft; gravel, stone,
+asphalt). MuJoCo Warp shares one heightfield among all worlds, so several terrains in one env are square tiles of
+one field (:func:`terrain_grid`): tile k is centred at (0, k * pitch), pitch = ``terrain_size`` rounded to whole grid
+cells, so tiles run along y, across the direction the evaluation walks (+x). Every tile uses the finest ``cell`` of
+the named terrains; a coarser preset is generated directly at that spacing (its generator's lengths are in metres,
+so its statistics keep to the preset). Each tile is shifted so that the highest point within :data:`SPAWN_RADIUS`
+of its centre (its worlds' spawn) is at z = 0; the grid row two tiles share is the mean of both edges (a one-cell
+ramp in place of a step). One terrain is one tile centred at the origin. A robot that leaves its tile across x
+(or the outer y edges) falls off the field (its episode ends); across a seam it walks onto the next tile's relief,
+still with its own terrain's contact preset (contact parameters belong to the feet). Cost: tiles x (size / cell)^2
+cells; Newton's ``finalize`` meshes the field and needs about 0.5 GB of host memory per million cells (1 cm gravel
+or cobblestone: 10 m -> 1 M cells; 20 m -> 4 GB; the five terrains at 10 m, all at 1 cm -> 5 M cells, 2.5 GB).
 """
 
 from __future__ import annotations
@@ -234,7 +242,7 @@ TERRAINS: dict[str, TerrainPreset] = {
 """Outdoor terrains of the paper's robustness tests (grass, gravel, cobblestone, stone slab, asphalt)."""
 
 SPAWN_RADIUS = 0.35
-"""[m] disc around the origin whose highest point the terrain is shifted to z = 0 (robots start there)."""
+"""[m] disc around a tile's centre whose highest point the tile is shifted to z = 0 (its robots start there)."""
 
 
 def get_terrain(name: str) -> TerrainPreset:
@@ -255,8 +263,11 @@ def _smooth_noise(rng: np.random.Generator, shape: tuple[int, int], corr_cells: 
     return out / max(out.std(), 1e-12)
 
 
-def terrain_heights(name: str, size: float, seed: int = 0) -> tuple[np.ndarray, float]:
+def terrain_heights(name: str, size: float, seed: int = 0, cell: float | None = None) -> tuple[np.ndarray, float]:
     """Elevations of a terrain over a ``size`` x ``size`` m square centred at the origin.
+
+    Args:
+        cell: grid spacing [m]; None: the preset's. A finer one samples the same relief (lengths are in metres).
 
     Returns:
         heights: (n, n) float32 [m], row index along y, column along x (MuJoCo/Newton convention), shifted so that
@@ -266,8 +277,11 @@ def terrain_heights(name: str, size: float, seed: int = 0) -> tuple[np.ndarray, 
     t = get_terrain(name)
     if not (math.isfinite(size) and size >= 1.0):
         raise ValueError(f"terrain_size: must be >= 1 m, got {size}")
-    n = int(round(size / t.cell)) + 1
-    half = 0.5 * (n - 1) * t.cell
+    cell = t.cell if cell is None else float(cell)
+    if not (math.isfinite(cell) and 0 < cell <= 0.1 * size):
+        raise ValueError(f"cell: must lie in (0, terrain_size / 10] m, got {cell}")
+    n = int(round(size / cell)) + 1
+    half = 0.5 * (n - 1) * cell
     rng = np.random.default_rng(seed)
     xs = np.linspace(-half, half, n)
     x, y = np.meshgrid(xs, xs)  # x varies along columns
@@ -277,9 +291,9 @@ def terrain_heights(name: str, size: float, seed: int = 0) -> tuple[np.ndarray, 
             ang, lam, phase = rng.uniform(0, math.pi), t.wavelength * rng.uniform(0.7, 1.4), rng.uniform(0, 2 * math.pi)
             h += np.sin(2 * math.pi * (x * math.cos(ang) + y * math.sin(ang)) / lam + phase)
         h *= t.amplitude / max(np.abs(h).max(), 1e-12)
-        h += 0.003 * _smooth_noise(rng, (n, n), 1.0)  # tufts
+        h += 0.003 * _smooth_noise(rng, (n, n), t.cell / cell)  # tufts, correlated over the preset's cell
     elif t.kind == "gravel":
-        h = t.amplitude * _smooth_noise(rng, (n, n), t.wavelength / t.cell / 2.0)
+        h = t.amplitude * _smooth_noise(rng, (n, n), t.wavelength / cell / 2.0)
     elif t.kind == "cobblestone":
         pitch, stone = t.wavelength, t.wavelength - 0.02
         row = np.floor(y / pitch)
@@ -294,11 +308,15 @@ def terrain_heights(name: str, size: float, seed: int = 0) -> tuple[np.ndarray, 
         pitch = t.wavelength
         row, col = np.floor(y / pitch), np.floor(x / pitch)
         offset = rng.uniform(-t.amplitude, t.amplitude, size=(4096,))[((row * 131 + col * 17) % 4096).astype(int)]
-        gap = 0.5 * t.cell + 1e-9
-        joint = (np.abs(x - np.round(x / pitch) * pitch) < gap) | (np.abs(y - np.round(y / pitch) * pitch) < gap)
+
+        def band(v):  # joints one preset cell wide: the half-open band [-cell/2, cell/2) about each joint line,
+            d = v - np.round(v / pitch) * pitch  # so a finer grid puts as many of its lines in it as the width holds
+            return (d >= -0.5 * t.cell - 1e-9) & (d < 0.5 * t.cell - 1e-9)
+
+        joint = band(x) | band(y)
         h = np.where(joint, -t.amplitude - 0.003, offset)
     elif t.kind == "asphalt":
-        h = t.amplitude * _smooth_noise(rng, (n, n), t.wavelength / t.cell / 2.0)
+        h = t.amplitude * _smooth_noise(rng, (n, n), t.wavelength / cell / 2.0)
         ang = rng.uniform(0, math.pi)
         h += 0.005 * np.sin(2 * math.pi * (x * math.cos(ang) + y * math.sin(ang)) / 3.0 + rng.uniform(0, 6.3))
     else:  # pragma: no cover - presets are fixed
@@ -306,3 +324,53 @@ def terrain_heights(name: str, size: float, seed: int = 0) -> tuple[np.ndarray, 
     h -= h[x**2 + y**2 <= SPAWN_RADIUS**2].max()
     return h.astype(np.float32), float(half)
 
+
+@dataclass(frozen=True)
+class TerrainGrid:
+    """Terrain tiles laid out as one heightfield (:func:`terrain_grid`).
+
+    Attributes:
+        names: (K,) the tiles' terrain names, tile k centred at ``tile_origins[k]``.
+        heights: (nrow, ncol) float32 [m], row index along y, column along x; z = 0 at each tile's spawn.
+        cell: [m] grid spacing of every tile (the finest preset ``cell`` among ``names``).
+        half_extent: (hx, hy) [m] the field spans centre +- half_extent.
+        center: (x, y) [m] world position of the field's centre.
+        tile_origins: (K, 2) float32 [m] each tile's centre in the world (its worlds' spawn xy).
+    """
+
+    names: tuple[str, ...]
+    heights: np.ndarray
+    cell: float
+    half_extent: tuple[float, float]
+    center: tuple[float, float]
+    tile_origins: np.ndarray
+
+
+def terrain_grid(names, size: float, seed: int = 0) -> TerrainGrid:
+    """One heightfield of square ``size`` m tiles, one per distinct name in ``names`` (first-appearance order), tile
+    k centred at (0, k * pitch) with pitch = ``size`` rounded to whole cells (the module docstring has the layout).
+    Every tile is :func:`terrain_heights` (same ``seed``) at the finest preset cell of ``names``, so a one-name grid
+    is exactly ``terrain_heights(name, size, seed)`` centred at the origin."""
+    if isinstance(names, str):
+        names = (names,)
+    names = tuple(dict.fromkeys(names))
+    if not names:
+        raise ValueError("terrain: expected a non-empty tuple of names, got ()")
+    cell = min(get_terrain(name).cell for name in names)
+    tiles = [terrain_heights(name, size, seed, cell)[0] for name in names]
+    m = tiles[0].shape[0]
+    pitch = (m - 1) * cell
+    heights = np.empty(((m - 1) * len(tiles) + 1, m), dtype=np.float32)
+    for k, tile in enumerate(tiles):
+        rows = slice(k * (m - 1), k * (m - 1) + m)
+        if k == 0:
+            heights[rows] = tile
+        else:  # the shared seam row: the mean of both tiles' edges
+            seam = 0.5 * (heights[k * (m - 1)] + tile[0])
+            heights[rows] = tile
+            heights[k * (m - 1)] = seam
+    half = 0.5 * pitch
+    origins = np.zeros((len(names), 2), dtype=np.float32)
+    origins[:, 1] = pitch * np.arange(len(names))
+    return TerrainGrid(names, heights, cell, (float(half), float(half * len(names))),
+                       (0.0, float(0.5 * pitch * (len(names) - 1))), origins)  # fmt: skip

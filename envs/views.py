@@ -61,6 +61,13 @@ class EnvViews:
         return self._sole_drop
 
     @property
+    def spawn_origin(self) -> torch.Tensor:
+        """(N, 2) float32 [m] the world xy each world's pelvis is reset to: its terrain tile's centre (0 on flat
+        ground and with one terrain). Positions (``body_poses``, ``sole_pos``) are world-frame: subtract it for
+        distances walked from the spawn. A clone (the env's own copy stays untouched)."""
+        return self._spawn_origin.clone()
+
+    @property
     def log(self) -> dict[str, torch.Tensor]:
         """The latest logged values, name -> 0-d tensor on ``device`` (rsl-rl's ``extras["log"]``: ``Episode_Reward/*``
         per second of the episodes that ended last, ``Episode_Termination/*``, ``Metrics/*``). Live views: read (or

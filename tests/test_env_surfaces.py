@@ -1,5 +1,6 @@
 """Surfaces (contact presets per world) and rough terrains (heightfields) of the vectorized G1 env."""
 
+import json
 import math
 
 import numpy as np
@@ -105,19 +106,42 @@ def test_contact_math():
     assert s["concrete"] > s["wood"] > s["yoga_mat"] > s["carpet"]
 
 
+@pytest.mark.parametrize("cell", [None, 0.01], ids=["preset_cell", "1cm"])
 @pytest.mark.parametrize("name", sorted(surfaces.TERRAINS))
-def test_terrain_heights(name):
+def test_terrain_heights(name, cell):
+    """Each generator's relief keeps to its preset, at the preset's cell and at the finest one (terrain tiles)."""
     t = surfaces.TERRAINS[name]
-    h, half = surfaces.terrain_heights(name, 3.0, seed=1)
-    n = int(round(3.0 / t.cell)) + 1
+    h, half = surfaces.terrain_heights(name, 3.0, seed=1, cell=cell)
+    n = int(round(3.0 / (cell or t.cell))) + 1
     assert h.shape == (n, n) and h.dtype == np.float32 and half == pytest.approx(1.5)
     xs = np.linspace(-half, half, n)
     x, y = np.meshgrid(xs, xs)
     assert h[x**2 + y**2 <= surfaces.SPAWN_RADIUS**2].max() == pytest.approx(0.0, abs=1e-7)
     relief = float(np.percentile(h, 99) - np.percentile(h, 1))
     assert t.amplitude < relief < 12 * t.amplitude, relief  # amplitude: rms, peak or dome height by kind
-    assert np.array_equal(h, surfaces.terrain_heights(name, 3.0, seed=1)[0])
-    assert not np.array_equal(h, surfaces.terrain_heights(name, 3.0, seed=2)[0])
+    assert np.array_equal(h, surfaces.terrain_heights(name, 3.0, seed=1, cell=cell)[0])
+    assert not np.array_equal(h, surfaces.terrain_heights(name, 3.0, seed=2, cell=cell)[0])
+    if cell is not None:  # same rms relief as at the preset's cell (lengths are in metres, not cells)
+        coarse = surfaces.terrain_heights(name, 3.0, seed=1)[0]
+        assert h.std() == pytest.approx(coarse.std(), rel=0.15)
+
+
+def test_terrain_grid_lays_tiles_along_y():
+    one = surfaces.terrain_grid(("stone_slab",), 3.0, seed=1)
+    assert np.array_equal(one.heights, surfaces.terrain_heights("stone_slab", 3.0, seed=1)[0])
+    assert one.center == (0.0, 0.0) and one.half_extent == (1.5, 1.5) and not one.tile_origins.any()
+    g = surfaces.terrain_grid(("stone_slab", "gravel", "stone_slab"), 3.0, seed=1)  # duplicates: one tile
+    assert g.names == ("stone_slab", "gravel") and g.cell == 0.01 and g.heights.shape == (601, 301)
+    assert g.center == (0.0, 1.5) and g.half_extent == (1.5, 3.0)
+    np.testing.assert_array_equal(g.tile_origins, [[0.0, 0.0], [0.0, 3.0]])
+    xs = np.linspace(-1.5, 1.5, 301)
+    x, y = np.meshgrid(xs, xs)
+    spawn = x**2 + y**2 <= surfaces.SPAWN_RADIUS**2
+    for k, name in enumerate(g.names):
+        tile = g.heights[300 * k : 300 * k + 301]
+        assert tile[spawn].max() == pytest.approx(0.0, abs=1e-7)  # z = 0 at each tile's spawn
+        inner = slice(1, -1)  # the seam rows are shared (the mean of both edges)
+        np.testing.assert_array_equal(tile[inner], surfaces.terrain_heights(name, 3.0, 1, cell=0.01)[0][inner])
 
 
 @pytest.mark.parametrize("name", sorted(surfaces.TERRAINS))
@@ -128,18 +152,70 @@ def test_robot_stands_on_each_terrain(name):
     assert torch.all((ratio - 1).abs() < 0.03), ratio
 
 
+def _heights_at(grid, xy):
+    """[m] the heightfield ``grid`` interpolated (bilinear) at world points ``xy`` (P, 2)."""
+    c = (xy[:, 0] - grid.center[0] + grid.half_extent[0]) / grid.cell
+    r = (xy[:, 1] - grid.center[1] + grid.half_extent[1]) / grid.cell
+    c0, r0 = np.floor(c).astype(int), np.floor(r).astype(int)
+    fc, fr, h = c - c0, r - r0, grid.heights
+    return ((h[r0, c0] * (1 - fc) + h[r0, c0 + 1] * fc) * (1 - fr)
+            + (h[r0 + 1, c0] * (1 - fc) + h[r0 + 1, c0 + 1] * fc) * fr)  # fmt: skip
+
+
+def test_robot_stands_on_each_tile_of_a_two_terrain_env():
+    """Two terrains, four worlds (cycled: grass, cobblestone, grass, cobblestone; barefoot and sneaker on each):
+    each world spawns on its own tile, stands there, and its feet touch that tile's heights, not the other's."""
+    cfg = g1_stand(num_envs=4, terrain=("grass", "cobblestone"), terrain_size=2.0,
+                   footwear=("barefoot", "barefoot", "sneaker", "sneaker"))  # fmt: skip
+    env = G1Env(cfg)
+    grid = surfaces.terrain_grid(cfg.terrain_tiles(), cfg.terrain_size, cfg.seed)
+    assert env.surface == ["grass", "stone", "grass", "stone"]
+    tile = np.array([0, 1, 0, 1])
+    np.testing.assert_array_equal(env.spawn_origin.numpy(), grid.tile_origins[tile])
+    assert env.spawn_origin[1, 1] == pytest.approx(2.0)
+    torch.testing.assert_close(env.base_pos[:, :2], env.spawn_origin)
+    ratio = _standing_grf_sums(env).mean(0) / (torch.as_tensor(env.sim.world_mass) * G)
+    assert torch.all((ratio - 1).abs() < 0.03), ratio
+    assert torch.all((env.base_pos[:, :2] - env.spawn_origin).norm(dim=1) < 0.3)  # still on its own spawn
+    d = env.sim.solver.mjw_data
+    nc = int(d.nacon.numpy()[0])
+    pos, world = d.contact.pos.numpy()[:nc], d.contact.worldid.numpy()[:nc]
+    for w in range(4):
+        p = pos[world == w]
+        assert len(p) >= 2
+        own = _heights_at(grid, p[:, :2])
+        other = _heights_at(grid, p[:, :2] + grid.tile_origins[1 - tile[w]] - grid.tile_origins[tile[w]])
+        np.testing.assert_allclose(p[:, 2], own, atol=1.5e-3)  # on its own tile's relief (bilinear vs triangles)
+        assert np.abs(p[:, 2] - other).max() > 3e-3, "worlds 0 and 1 stand on different ground"
+
+
+def test_terrain_names_cycle_over_worlds():
+    cfg = G1EnvConfig(num_envs=5, terrain=("grass", "grass", "gravel")).validate()  # duplicates allowed
+    assert cfg.terrain_tiles() == ("grass", "gravel")
+    assert cfg.terrain_per_world() == ["grass", "grass", "gravel", "grass", "grass"]
+    assert cfg.surface_per_world() == ["grass", "grass", "gravel", "grass", "grass"]
+    assert G1EnvConfig.from_dict(json.loads(json.dumps(cfg.to_dict()))).terrain == cfg.terrain
+    one = G1EnvConfig(num_envs=2, terrain="gravel").validate()
+    assert one.terrain_tiles() == ("gravel",) and one.surface_per_world() == ["gravel"] * 2
+
+
 @pytest.mark.parametrize(
     "overrides,match",
     [
         ({"surface": ("lava",)}, r"surface: unknown names \['lava'\]; known: \['asphalt'"),
         ({"terrain": "moon"}, r"terrain: unknown terrain 'moon'; known: \['asphalt'"),
+        ({"terrain": ("grass", "moon")}, r"terrain: unknown names \['moon'\]; known: \['asphalt'"),
+        ({"terrain": ()}, r"terrain: expected a non-empty tuple of names, got \(\)"),
+        ({"terrain": 3}, "terrain: expected a name, a non-empty tuple of names or None, got 3"),
         ({"terrain": "grass", "surface": ("carpet",)}, "surface: leave it at"),
+        ({"terrain": ("grass", "gravel"), "surface": ("carpet",)}, r"contact preset\(s\) \['grass', 'gravel'\]"),
         ({"terrain": "grass", "terrain_size": 0.5}, "terrain_size"),
     ],
 )
 def test_bad_surface_config_names_the_field(overrides, match):
-    with pytest.raises(ValueError, match=match):
+    with pytest.raises(ValueError, match=match) as err:
         G1EnvConfig(**overrides).validate()
+    assert "\n" not in str(err.value)
     with pytest.raises(ValueError, match="unknown surface 'lava'; known"):
         surfaces.get_surface("lava")
     with pytest.raises(ValueError, match="unknown terrain"):

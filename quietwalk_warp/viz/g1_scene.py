@@ -308,8 +308,12 @@ class G1LiveViewer:
         self.viewer = MeshcatLive(zmq_url, max_fps=1e6)  # throttled here, before any device copy
         s = env.sim
         lanes = lane_offsets(len(self.worlds), self.cfg, lane_length + 3.0)
+        starts = None  # each world drawn from its spawn (terrain tiles put worlds apart), an env without one at 0
+        if getattr(env, "spawn_origin", None) is not None:
+            xy = env.spawn_origin[self.worlds].detach().cpu().numpy()
+            starts = np.concatenate([xy, np.zeros((len(self.worlds), 1))], 1)
         self.scene = G1Scene(self.viewer, s.body_names, s.foot_body, [env.footwear[w] for w in self.worlds],
-                             [env.surface[w] for w in self.worlds], lanes, ground_x=(-1.0, lane_length),
+                             [env.surface[w] for w in self.worlds], lanes, starts, ground_x=(-1.0, lane_length),
                              cfg=self.cfg, mjcf=str(env.cfg.mjcf) if env.cfg.mjcf else None)  # fmt: skip
         self.scene.camera()
         self._t, self._last, self.error = 0.0, -math.inf, None
