@@ -202,6 +202,21 @@ def test_rollout_drives_mixed_footwear_and_floors_per_world():
     assert set(run.stats()) == {"a", "b", "c"}
 
 
+def test_terrain_protocol_is_one_rollout_with_a_tile_per_terrain():
+    from quietwalk_warp.eval.protocols import run_terrain
+    from quietwalk_warp.policies import load_policy
+
+    pol = load_policy(MODELS / "d1_policy.pt")
+    stats, runs = run_terrain(pol, trials=2, seconds=0.2, settle_s=0.1, terrains=("grass", "cobblestone"),
+                              footwear=("barefoot", "sneaker"), env_overrides={"terrain_size": 2.0})  # fmt: skip
+    assert list(stats) == ["grass/barefoot", "grass/sneaker", "cobblestone/barefoot", "cobblestone/sneaker"]
+    assert len(runs) == 1 and len({frozenset(m) for m in stats.values()}) == 1  # same metrics in every cell
+    assert stats["grass/barefoot"]["fall_rate"] == {"mean": 0.0, "std": 0.0, "n": 2}
+    cfg = runs[0].env_config
+    assert tuple(cfg["terrain"]) == ("grass",) * 4 + ("cobblestone",) * 4 and tuple(cfg["surface"]) == ("flat",)
+    assert tuple(cfg["footwear"]) == ("barefoot", "barefoot", "sneaker", "sneaker") * 2
+
+
 def test_policy_loader_kinds_and_layouts(tmp_path):
     from quietwalk_warp.policies import env_config_from_layout, load_policy
 

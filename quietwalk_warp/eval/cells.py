@@ -2,9 +2,11 @@
 so a whole protocol runs as one batched rollout (one device, one process, worlds in parallel).
 
 World ``c * trials + k`` is trial ``k`` of cell ``c``; trials differ by the env's seeded reset (initial joint
-offsets), so a run is reproducible under its seed. Perturbations are written per world after the env is built:
-action latency, friction and payload through the env's domain randomization (``G1EnvConfig.domain_rand`` with ranges
-that draw nothing), pushes as a velocity kick (``rollout.VelocityKick``).
+offsets), so a run is reproducible under its seed. Cells on rough terrain stand on their terrain's tile of the env's
+one heightfield (``G1EnvConfig.terrain`` per world; a world starts at its tile's centre, ``env.spawn_origin``).
+Perturbations are written per world after the env is built: action latency, friction and payload through the env's
+domain randomization (``G1EnvConfig.domain_rand`` with ranges that draw nothing), pushes as a velocity kick
+(``rollout.VelocityKick``).
 """
 
 from __future__ import annotations
@@ -25,7 +27,8 @@ PUSH_AT_S = 3.0
 
 @dataclass(frozen=True)
 class Cell:
-    """One evaluation condition. ``footwear`` / ``surface`` None: the policy's own env config's first entry."""
+    """One evaluation condition. ``footwear`` / ``surface`` None: the policy's own env config's first entry;
+    ``terrain`` None: ``run_cells``' ``terrain`` (flat ground without one)."""
 
     name: str
     command: tuple[float, float, float] = (1.2, 0.0, 0.0)  # (vx [m/s], vy [m/s], yaw rate [rad/s])
@@ -35,6 +38,7 @@ class Cell:
     friction_scale: float = 1.0  # x the floor preset's friction
     added_mass_kg: float = 0.0  # [kg] on the pelvis
     push_ns: float = 0.0  # [N s] sideways impulse at PUSH_AT_S (100 N x 0.2 s = 20)
+    terrain: str | None = None  # rough terrain (envs.surfaces.TERRAINS); its contact preset replaces ``surface``
 
     @property
     def perturbed(self) -> bool:
@@ -73,13 +77,19 @@ class CellRun:
 def env_config_for(policy, cells: list[Cell], *, trials: int, seconds: float, device: str, seed: int,
                    terrain: str | None = None, env_overrides: dict | None = None):  # fmt: skip
     """The env config of a cell run: the policy's env with one world per cell x trial, each world's footwear,
-    floor and (held) command, no observation noise, no random heading, episodes longer than the run."""
+    floor or terrain and (held) command, no observation noise, no random heading, episodes longer than the run."""
     from ..envs.config import CommandConfig, DomainRandConfig
 
     base = policy.env_config()
     n = len(cells) * trials
     fw0, sf0 = base.footwear_per_world()[0], base.surface[0]
     footwear = tuple(c.footwear or fw0 for c in cells for _ in range(trials))
+    terrains = tuple(c.terrain or terrain for c in cells for _ in range(trials))
+    if any(terrains) and not all(terrains):
+        raise ValueError("cells: give every cell a terrain or none (a terrain env has no flat ground)")
+    # one terrain: its name (the layout and seed of a single-terrain env); several: one name per world
+    if terrains and terrains[0]:
+        terrain = terrains[0] if len(set(terrains)) == 1 else terrains
     surface = ("flat",) if terrain else tuple(c.surface or sf0 for c in cells for _ in range(trials))
     zero = (0.0, 0.0)
     # the env draws zero commands (a standing start) and never resamples: the cells' commands are written after

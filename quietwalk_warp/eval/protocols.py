@@ -2,7 +2,7 @@
 
 * ``paper``: forward 1.2 m/s, 4 footwear x 4 floors, N trials: MNL / PNL (the noise measure, plugged in as
   ``noise``), peak and mean GRF, landing force, touchdown speed, tracking, falls, gait, GRF-predictor error;
-* ``terrain``: five rough terrains (one env each: a terrain covers every world) x 4 footwear at 1.0 m/s: falls,
+* ``terrain``: five rough terrains x 4 footwear at 1.0 m/s, one env (a terrain tile of its heightfield each): falls,
   slip, tracking, posture;
 * ``suite``: the velocity + gait + robustness suite (``eval.suite``).
 
@@ -78,17 +78,16 @@ def run_paper(policy, *, trials: int = 5, seconds: float = 10.0, settle_s: float
 
 
 def run_terrain(policy, *, trials: int = 5, seconds: float = 10.0, settle_s: float = 2.0, device: str = "cpu",
-                seed: int = 0, terrains=TERRAINS, footwear=FOOTWEAR) -> tuple[dict, list[CellRun]]:  # fmt: skip
-    """The terrain protocol: one env per terrain (its heightfield covers every world), footwear x trials as worlds.
-    Returns ({"terrain/footwear": stats}, runs)."""
-    stats, runs = {}, []
-    for terrain in terrains:
-        cells = [Cell(f"{terrain}/{fw}", (TERRAIN_SPEED, 0.0, 0.0), fw, None) for fw in footwear]
-        run = run_cells(policy, cells, trials=trials, seconds=seconds, settle_s=settle_s, device=device, seed=seed,
-                        terrain=terrain)  # fmt: skip
-        stats.update(run.stats())
-        runs.append(run)
-    return stats, runs
+                seed: int = 0, terrains=TERRAINS, footwear=FOOTWEAR,
+                env_overrides: dict | None = None) -> tuple[dict, list[CellRun]]:  # fmt: skip
+    """The terrain protocol as one rollout: one env whose heightfield holds a tile per terrain (``envs.surfaces.
+    terrain_grid``: every tile at the finest terrain's cell, so host memory ~0.5 GB per 1e6 cells, 2.5 GB for the
+    five terrains at the default 10 m), terrain x footwear x trials as worlds; ``env_overrides`` are G1EnvConfig
+    fields (e.g. ``terrain_size``). Returns ({"terrain/footwear": stats}, [the run])."""
+    cells = [Cell(f"{t}/{fw}", (TERRAIN_SPEED, 0.0, 0.0), fw, None, terrain=t) for t in terrains for fw in footwear]
+    run = run_cells(policy, cells, trials=trials, seconds=seconds, settle_s=settle_s, device=device, seed=seed,
+                    env_overrides=env_overrides)  # fmt: skip
+    return run.stats(), [run]
 
 
 def evaluate(policies, protocol: str, *, trials: int = 5, seconds: float = 10.0, settle_s: float = 2.0,
