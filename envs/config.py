@@ -152,11 +152,13 @@ class G1EnvConfig:
     """The G1 velocity-tracking environment (paper: 500 Hz physics, 50 Hz policy, 6-frame history, Delta-q actions).
 
     Terrains: ``terrain`` is one name or a tuple of names cycled over the worlds (world i on ``terrain[i % len]``).
-    Each distinct name is one ``terrain_size`` square tile of one shared heightfield (``envs.surfaces.terrain_grid``:
-    tile k centred at (0, k * terrain_size), every tile at the finest ``cell`` of the named presets); a world spawns
-    at its tile's centre (``G1Env.spawn_origin``) with its terrain's contact preset. Memory: Newton meshes the field
-    at ``finalize``, about 0.5 GB of host memory per 1e6 cells, cells = tiles x (terrain_size / cell)^2: one 10 m
-    gravel tile (1 cm) = 1 M cells; the five terrains at 10 m, all at 1 cm = 5 M cells = 2.5 GB.
+    Each distinct name is one tile of one shared heightfield (``envs.surfaces.terrain_grid``), ``terrain_size`` long
+    along x (the walking direction) and ``terrain_width`` wide along y (None: square), tile k centred at
+    (0, k * terrain_width), every tile at the finest ``cell`` of the named presets; a world spawns at its tile's
+    centre + (``terrain_spawn_x``, 0) (``G1Env.spawn_origin``), where its tile is at z = 0, with its terrain's contact
+    preset. Memory: Newton meshes the field at ``finalize``, about 0.5 GB of host memory per 1e6 cells, cells =
+    tiles x (terrain_size / cell) x (terrain_width / cell): one 10 m gravel square (1 cm) = 1 M cells; the five
+    terrains as 10 m squares at 1 cm = 5 M cells (2.5 GB), as the terrain protocol's 12 m x 3 m strips 1.8 M (0.9 GB).
     """
 
     num_envs: int = 4
@@ -179,7 +181,9 @@ class G1EnvConfig:
     surface: tuple[str, ...] = ("flat",)  # per-world surface presets (envs.surfaces.SURFACES), cycled over the worlds
     # rough terrain(s) replacing the ground plane (envs.surfaces.TERRAINS): a name for every world, or names cycled
     terrain: str | tuple[str, ...] | None = None
-    terrain_size: float = 10.0  # [m] side of each square terrain tile (~0.5 GB per 1e6 cells: class docstring)
+    terrain_size: float = 10.0  # [m] each terrain tile's length along x, the walk (~0.5 GB per 1e6 cells: docstring)
+    terrain_width: float | None = None  # [m] each terrain tile's width along y; None: terrain_size (square tiles)
+    terrain_spawn_x: float = 0.0  # [m] spawn x from a tile's centre (its spawn disc, SPAWN_RADIUS, inside the tile)
     reset_joint_noise: float = 0.1  # [rad] uniform half-width around the default pose at reset
     reset_yaw: bool = True  # random initial heading
     termination_height: float = 0.45  # [m] pelvis below this ends the episode (fall)
@@ -306,7 +310,7 @@ class G1EnvConfig:
 
     def _validate_footwear_and_surfaces(self) -> None:
         from ..assets.footwear import DENSITY_MODES, FOOTWEAR_PRESETS
-        from .surfaces import SURFACES, TERRAINS
+        from .surfaces import SURFACES, TERRAINS, check_strip
 
         validate_names(self.footwear, "footwear", FOOTWEAR_PRESETS)
         if self.footwear_mix is not None:
@@ -336,9 +340,7 @@ class G1EnvConfig:
             presets = sorted({TERRAINS[t].surface for t in self.terrain_tiles()})
             raise ValueError(f"surface: leave it at ('flat',) with a terrain (terrain {self.terrain!r} sets the "
                              f"contact preset(s) {presets}); got {self.surface!r}")  # fmt: skip
-        _positive_float(self.terrain_size, "terrain_size")
-        if self.terrain_size < 1.0:
-            raise ValueError(f"terrain_size: must be >= 1 m, got {self.terrain_size}")
+        check_strip(self.terrain_size, self.terrain_width, self.terrain_spawn_x)
 
     def footwear_per_world(self) -> list[str]:
         """Footwear name of each world: ``footwear_mix`` split by :func:`assign_mix`, else ``footwear`` cycled."""

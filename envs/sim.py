@@ -18,8 +18,8 @@ Footwear and surfaces (per world, one vectorized model):
 * Switching footwear between episodes (curriculum) is the same write at a world's reset (``G1Env.set_footwear``).
 * A world's surface (``envs.surfaces``) is written on its foot spheres: friction, ``solref`` (raw MuJoCo values),
   ``solimp``. With ``sole_compliance`` the shoe's sole spring is put in series with the floor.
-* ``terrain``: one seeded heightfield in place of the ground plane, a square tile per distinct terrain name
-  (``surfaces.terrain_grid``); each world starts at its terrain's tile centre (``spawn_origin``).
+* ``terrain``: one seeded heightfield in place of the ground plane, a tile (a strip along x) per distinct terrain
+  name (``surfaces.terrain_grid``); each world starts at its terrain's tile spawn (``spawn_origin``).
 """
 
 from __future__ import annotations
@@ -79,7 +79,7 @@ class G1Sim:
 
     Footwear and surfaces (host side, per world): ``footwear``/``surface`` (N,) names, ``sole_drop`` (N,) [m],
     ``world_mass`` (N,) [kg], ``foot_shapes`` (N, 2, K) shape indices, ``foot_collision``, ``spheres_per_foot`` K,
-    ``spawn_origin`` (N, 2) float32 [m] the xy each world is reset to (its terrain tile's centre; 0 on flat ground).
+    ``spawn_origin`` (N, 2) float32 [m] the xy each world is reset to (its terrain tile's spawn; 0 on flat ground).
     """
 
     def __init__(self, cfg: G1EnvConfig):
@@ -100,9 +100,10 @@ class G1Sim:
             if cfg.terrain is None:
                 scene.add_ground_plane()
             else:
-                grid = surfaces.terrain_grid(cfg.terrain_tiles(), cfg.terrain_size, cfg.seed)
+                grid = surfaces.terrain_grid(cfg.terrain_tiles(), cfg.terrain_size, cfg.seed, cfg.terrain_width,
+                                             cfg.terrain_spawn_x)  # fmt: skip
                 tile = {name: k for k, name in enumerate(grid.names)}
-                self.spawn_origin[:] = grid.tile_origins[[tile[t] for t in cfg.terrain_per_world()]]
+                self.spawn_origin[:] = grid.spawns[[tile[t] for t in cfg.terrain_per_world()]]
                 h = grid.heights
                 scene.add_shape_heightfield(
                     xform=wp.transform((*grid.center, 0.0), wp.quat_identity()),

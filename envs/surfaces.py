@@ -36,17 +36,20 @@ Stiffness model (indoor floors; † marks an estimate, not a measurement):
   softer than any real floor) and the menagerie foot friction 0.6.
 
 Terrains (``TERRAINS``) are seeded heightfields with an outdoor contact preset (grass soft; gravel, stone,
-asphalt). MuJoCo Warp shares one heightfield among all worlds, so several terrains in one env are square tiles of
-one field (:func:`terrain_grid`): tile k is centred at (0, k * pitch), pitch = ``terrain_size`` rounded to whole grid
-cells, so tiles run along y, across the direction the evaluation walks (+x). Every tile uses the finest ``cell`` of
-the named terrains; a coarser preset is generated directly at that spacing (its generator's lengths are in metres,
-so its statistics keep to the preset). Each tile is shifted so that the highest point within :data:`SPAWN_RADIUS`
-of its centre (its worlds' spawn) is at z = 0; the grid row two tiles share is the mean of both edges (a one-cell
-ramp in place of a step). One terrain is one tile centred at the origin. A robot that leaves its tile across x
-(or the outer y edges) falls off the field (its episode ends); across a seam it walks onto the next tile's relief,
-still with its own terrain's contact preset (contact parameters belong to the feet). Cost: tiles x (size / cell)^2
-cells; Newton's ``finalize`` meshes the field and needs about 0.5 GB of host memory per million cells (1 cm gravel
-or cobblestone: 10 m -> 1 M cells; 20 m -> 4 GB; the five terrains at 10 m, all at 1 cm -> 5 M cells, 2.5 GB).
+asphalt). MuJoCo Warp shares one heightfield among all worlds, so several terrains in one env are tiles of one field
+(:func:`terrain_grid`): rectangular strips ``size`` long along x (the direction the evaluation walks) and ``width``
+wide along y (default: square), tile k centred at (0, k * pitch), pitch = ``width`` rounded to whole grid cells, so
+tiles run along y, across the walk. Every tile uses the finest ``cell`` of the named terrains; a coarser preset is
+generated directly at that spacing (its generator's lengths are in metres, so its statistics keep to the preset).
+A tile's worlds spawn at ``spawn_x`` along its centre line (default 0: the centre), and each tile is shifted so
+that the highest point within :data:`SPAWN_RADIUS` of its spawn is at z = 0; the grid row two tiles share is the
+mean of both edges (a one-cell ramp in place of a step). One square terrain with its spawn at 0 is one tile centred
+at the origin. A robot that leaves its tile across x (or the outer y edges) falls off the field (its episode ends);
+across a seam it walks onto the next tile's relief, still with its own terrain's contact preset (contact parameters
+belong to the feet). Cost: tiles x (size / cell) x (width / cell) cells (:func:`terrain_grid_shape`); Newton's
+``finalize`` meshes the field and needs about 0.5 GB of host memory per million cells (1 cm gravel or cobblestone:
+a 10 m square -> 1 M cells; the five terrains as 10 m squares, all at 1 cm -> 5 M cells, 2.5 GB; as the terrain
+protocol's 12 m x 3 m strips -> 1.8 M cells, 0.9 GB).
 """
 
 from __future__ import annotations
@@ -242,7 +245,8 @@ TERRAINS: dict[str, TerrainPreset] = {
 """Outdoor terrains of the paper's robustness tests (grass, gravel, cobblestone, stone slab, asphalt)."""
 
 SPAWN_RADIUS = 0.35
-"""[m] disc around a tile's centre whose highest point the tile is shifted to z = 0 (its robots start there)."""
+"""[m] disc around a tile's spawn whose highest point the tile is shifted to z = 0 (its robots start there); a
+spawn keeps at least this much to the tile's x edges (:func:`check_strip`)."""
 
 
 def get_terrain(name: str) -> TerrainPreset:
@@ -263,37 +267,62 @@ def _smooth_noise(rng: np.random.Generator, shape: tuple[int, int], corr_cells: 
     return out / max(out.std(), 1e-12)
 
 
-def terrain_heights(name: str, size: float, seed: int = 0, cell: float | None = None) -> tuple[np.ndarray, float]:
-    """Elevations of a terrain over a ``size`` x ``size`` m square centred at the origin.
+def check_strip(size: float, width: float | None = None, spawn_x: float = 0.0) -> None:
+    """A tile ``size`` m along x, ``width`` m along y (None: square), spawning at ``spawn_x`` [m] from its centre,
+    else ValueError naming the ``G1EnvConfig`` field: both sides finite and >= 1 m, the spawn disc inside the tile
+    along x (|spawn_x| <= size / 2 - :data:`SPAWN_RADIUS`)."""
+    for field, v in (("terrain_size", size), ("terrain_width", size if width is None else width)):
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 1.0:
+            raise ValueError(f"{field}: must be a finite number >= 1 m, got {v!r}")
+    reach = 0.5 * size - SPAWN_RADIUS
+    if isinstance(spawn_x, bool) or not isinstance(spawn_x, (int, float)) or not abs(spawn_x) <= reach:
+        raise ValueError(f"terrain_spawn_x: must lie within +-{reach:g} m of the tile centre (terrain_size / 2 - "
+                         f"SPAWN_RADIUS {SPAWN_RADIUS} m), got {spawn_x!r}")  # fmt: skip
+
+
+def terrain_grid_shape(names, size: float, width: float | None = None) -> tuple[int, int]:
+    """(nrow, ncol) of :func:`terrain_grid`'s field for these names, without generating it (memory: cells x ~500 B
+    on the host at Newton's ``finalize``)."""
+    names = (names,) if isinstance(names, str) else tuple(dict.fromkeys(names))
+    cell = min(get_terrain(name).cell for name in names)
+    ncol = int(round(size / cell)) + 1
+    nrow = ncol if width is None else int(round(width / cell)) + 1
+    return (nrow - 1) * len(names) + 1, ncol
+
+
+def terrain_heights(name: str, size: float, seed: int = 0, cell: float | None = None, *, width: float | None = None,
+                    spawn_x: float = 0.0) -> tuple[np.ndarray, tuple[float, float]]:  # fmt: skip
+    """Elevations of a terrain over a ``size`` (x) by ``width`` (y) m rectangle centred at the origin.
 
     Args:
         cell: grid spacing [m]; None: the preset's. A finer one samples the same relief (lengths are in metres).
+        width: [m] along y; None: ``size`` (a square: the same field as a square of that side).
+        spawn_x: [m] x of the spawn (:func:`check_strip` bounds it).
 
     Returns:
-        heights: (n, n) float32 [m], row index along y, column along x (MuJoCo/Newton convention), shifted so that
-            the highest point within :data:`SPAWN_RADIUS` of the origin is at z = 0.
-        half_extent: [m] the field spans [-half_extent, half_extent] in x and y.
+        heights: (ny, nx) float32 [m], row index along y, column along x (MuJoCo/Newton convention), shifted so that
+            the highest point within :data:`SPAWN_RADIUS` of (``spawn_x``, 0) is at z = 0.
+        half_extent: (hx, hy) [m] the field spans [-hx, hx] in x and [-hy, hy] in y.
     """
     t = get_terrain(name)
-    if not (math.isfinite(size) and size >= 1.0):
-        raise ValueError(f"terrain_size: must be >= 1 m, got {size}")
+    check_strip(size, width, spawn_x)
+    width = size if width is None else float(width)
     cell = t.cell if cell is None else float(cell)
-    if not (math.isfinite(cell) and 0 < cell <= 0.1 * size):
-        raise ValueError(f"cell: must lie in (0, terrain_size / 10] m, got {cell}")
-    n = int(round(size / cell)) + 1
-    half = 0.5 * (n - 1) * cell
+    if not (math.isfinite(cell) and 0 < cell <= 0.1 * min(size, width)):
+        raise ValueError(f"cell: must lie in (0, min(terrain_size, terrain_width) / 10] m, got {cell}")
+    nx, ny = int(round(size / cell)) + 1, int(round(width / cell)) + 1
+    hx, hy = 0.5 * (nx - 1) * cell, 0.5 * (ny - 1) * cell
     rng = np.random.default_rng(seed)
-    xs = np.linspace(-half, half, n)
-    x, y = np.meshgrid(xs, xs)  # x varies along columns
+    x, y = np.meshgrid(np.linspace(-hx, hx, nx), np.linspace(-hy, hy, ny))  # x varies along columns
     if t.kind == "undulating":
-        h = np.zeros((n, n))
+        h = np.zeros((ny, nx))
         for _ in range(4):  # a few random plane waves around the wavelength
             ang, lam, phase = rng.uniform(0, math.pi), t.wavelength * rng.uniform(0.7, 1.4), rng.uniform(0, 2 * math.pi)
             h += np.sin(2 * math.pi * (x * math.cos(ang) + y * math.sin(ang)) / lam + phase)
         h *= t.amplitude / max(np.abs(h).max(), 1e-12)
-        h += 0.003 * _smooth_noise(rng, (n, n), t.cell / cell)  # tufts, correlated over the preset's cell
+        h += 0.003 * _smooth_noise(rng, (ny, nx), t.cell / cell)  # tufts, correlated over the preset's cell
     elif t.kind == "gravel":
-        h = t.amplitude * _smooth_noise(rng, (n, n), t.wavelength / cell / 2.0)
+        h = t.amplitude * _smooth_noise(rng, (ny, nx), t.wavelength / cell / 2.0)
     elif t.kind == "cobblestone":
         pitch, stone = t.wavelength, t.wavelength - 0.02
         row = np.floor(y / pitch)
@@ -316,13 +345,13 @@ def terrain_heights(name: str, size: float, seed: int = 0, cell: float | None = 
         joint = band(x) | band(y)
         h = np.where(joint, -t.amplitude - 0.003, offset)
     elif t.kind == "asphalt":
-        h = t.amplitude * _smooth_noise(rng, (n, n), t.wavelength / cell / 2.0)
+        h = t.amplitude * _smooth_noise(rng, (ny, nx), t.wavelength / cell / 2.0)
         ang = rng.uniform(0, math.pi)
         h += 0.005 * np.sin(2 * math.pi * (x * math.cos(ang) + y * math.sin(ang)) / 3.0 + rng.uniform(0, 6.3))
     else:  # pragma: no cover - presets are fixed
         raise ValueError(f"terrain {name!r}: unknown kind {t.kind!r}")
-    h -= h[x**2 + y**2 <= SPAWN_RADIUS**2].max()
-    return h.astype(np.float32), float(half)
+    h -= h[(x - spawn_x) ** 2 + y**2 <= SPAWN_RADIUS**2].max()
+    return h.astype(np.float32), (float(hx), float(hy))
 
 
 @dataclass(frozen=True)
@@ -335,7 +364,8 @@ class TerrainGrid:
         cell: [m] grid spacing of every tile (the finest preset ``cell`` among ``names``).
         half_extent: (hx, hy) [m] the field spans centre +- half_extent.
         center: (x, y) [m] world position of the field's centre.
-        tile_origins: (K, 2) float32 [m] each tile's centre in the world (its worlds' spawn xy).
+        tile_origins: (K, 2) float32 [m] each tile's centre in the world.
+        spawns: (K, 2) float32 [m] each tile's spawn in the world (its worlds' reset xy): centre + (spawn_x, 0).
     """
 
     names: tuple[str, ...]
@@ -344,23 +374,24 @@ class TerrainGrid:
     half_extent: tuple[float, float]
     center: tuple[float, float]
     tile_origins: np.ndarray
+    spawns: np.ndarray
 
 
-def terrain_grid(names, size: float, seed: int = 0) -> TerrainGrid:
-    """One heightfield of square ``size`` m tiles, one per distinct name in ``names`` (first-appearance order), tile
-    k centred at (0, k * pitch) with pitch = ``size`` rounded to whole cells (the module docstring has the layout).
-    Every tile is :func:`terrain_heights` (same ``seed``) at the finest preset cell of ``names``, so a one-name grid
-    is exactly ``terrain_heights(name, size, seed)`` centred at the origin."""
+def terrain_grid(names, size: float, seed: int = 0, width: float | None = None, spawn_x: float = 0.0) -> TerrainGrid:
+    """One heightfield of ``size`` (x) by ``width`` (y; None: square) m tiles, one per distinct name in ``names``
+    (first-appearance order), tile k centred at (0, k * pitch) with pitch = ``width`` rounded to whole cells, its
+    spawn ``spawn_x`` along x from its centre (the module docstring has the layout). Every tile is
+    :func:`terrain_heights` (same ``seed``, ``width``, ``spawn_x``) at the finest preset cell of ``names``, so a
+    one-name grid is exactly ``terrain_heights(name, size, seed, width=width, spawn_x=spawn_x)`` at the origin."""
     if isinstance(names, str):
         names = (names,)
     names = tuple(dict.fromkeys(names))
     if not names:
         raise ValueError("terrain: expected a non-empty tuple of names, got ()")
     cell = min(get_terrain(name).cell for name in names)
-    tiles = [terrain_heights(name, size, seed, cell)[0] for name in names]
+    tiles = [terrain_heights(name, size, seed, cell, width=width, spawn_x=spawn_x)[0] for name in names]
     m = tiles[0].shape[0]
-    pitch = (m - 1) * cell
-    heights = np.empty(((m - 1) * len(tiles) + 1, m), dtype=np.float32)
+    heights = np.empty(terrain_grid_shape(names, size, width), dtype=np.float32)
     for k, tile in enumerate(tiles):
         rows = slice(k * (m - 1), k * (m - 1) + m)
         if k == 0:
@@ -369,8 +400,9 @@ def terrain_grid(names, size: float, seed: int = 0) -> TerrainGrid:
             seam = 0.5 * (heights[k * (m - 1)] + tile[0])
             heights[rows] = tile
             heights[k * (m - 1)] = seam
-    half = 0.5 * pitch
+    pitch = (m - 1) * cell
     origins = np.zeros((len(names), 2), dtype=np.float32)
     origins[:, 1] = pitch * np.arange(len(names))
-    return TerrainGrid(names, heights, cell, (float(half), float(half * len(names))),
-                       (0.0, float(0.5 * pitch * (len(names) - 1))), origins)  # fmt: skip
+    spawns = origins + np.float32([spawn_x, 0.0])
+    half = (float(0.5 * (tiles[0].shape[1] - 1) * cell), float(0.5 * pitch * len(names)))
+    return TerrainGrid(names, heights, cell, half, (0.0, float(0.5 * pitch * (len(names) - 1))), origins, spawns)

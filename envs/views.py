@@ -62,9 +62,9 @@ class EnvViews:
 
     @property
     def spawn_origin(self) -> torch.Tensor:
-        """(N, 2) float32 [m] the world xy each world's pelvis is reset to: its terrain tile's centre (0 on flat
-        ground and with one terrain). Positions (``body_poses``, ``sole_pos``) are world-frame: subtract it for
-        distances walked from the spawn. A clone (the env's own copy stays untouched)."""
+        """(N, 2) float32 [m] the world xy each world's pelvis is reset to: its terrain tile's spawn, the tile's
+        centre + (``terrain_spawn_x``, 0) (0 on flat ground). Positions (``body_poses``, ``sole_pos``) are
+        world-frame: subtract it for distances walked from the spawn. A clone (the env's own copy stays untouched)."""
         return self._spawn_origin.clone()
 
     @property

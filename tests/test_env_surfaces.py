@@ -113,8 +113,8 @@ def test_terrain_heights(name, cell):
     t = surfaces.TERRAINS[name]
     h, half = surfaces.terrain_heights(name, 3.0, seed=1, cell=cell)
     n = int(round(3.0 / (cell or t.cell))) + 1
-    assert h.shape == (n, n) and h.dtype == np.float32 and half == pytest.approx(1.5)
-    xs = np.linspace(-half, half, n)
+    assert h.shape == (n, n) and h.dtype == np.float32 and half == pytest.approx((1.5, 1.5))
+    xs = np.linspace(-1.5, 1.5, n)
     x, y = np.meshgrid(xs, xs)
     assert h[x**2 + y**2 <= surfaces.SPAWN_RADIUS**2].max() == pytest.approx(0.0, abs=1e-7)
     relief = float(np.percentile(h, 99) - np.percentile(h, 1))
@@ -142,6 +142,24 @@ def test_terrain_grid_lays_tiles_along_y():
         assert tile[spawn].max() == pytest.approx(0.0, abs=1e-7)  # z = 0 at each tile's spawn
         inner = slice(1, -1)  # the seam rows are shared (the mean of both edges)
         np.testing.assert_array_equal(tile[inner], surfaces.terrain_heights(name, 3.0, 1, cell=0.01)[0][inner])
+    np.testing.assert_array_equal(g.spawns, g.tile_origins)  # square tiles spawn at their centres by default
+
+
+def test_terrain_grid_strips_spawn_off_centre():
+    """Strips 3 m along x, 1.5 m along y, spawning 1 m behind their centres: z = 0 at each tile's spawn disc."""
+    g = surfaces.terrain_grid(("stone_slab", "gravel"), 3.0, seed=1, width=1.5, spawn_x=-1.0)
+    assert g.heights.shape == surfaces.terrain_grid_shape(("stone_slab", "gravel"), 3.0, 1.5) == (301, 301)
+    assert g.center == (0.0, 0.75) and g.half_extent == (1.5, 1.5)
+    np.testing.assert_array_equal(g.tile_origins, [[0.0, 0.0], [0.0, 1.5]])
+    np.testing.assert_array_equal(g.spawns, [[-1.0, 0.0], [-1.0, 1.5]])
+    x, y = np.meshgrid(np.linspace(-1.5, 1.5, 301), np.linspace(-0.75, 0.75, 151))
+    for k, name in enumerate(g.names):
+        tile = g.heights[150 * k : 150 * k + 151]
+        assert tile[(x + 1.0) ** 2 + y**2 <= surfaces.SPAWN_RADIUS**2].max() == pytest.approx(0.0, abs=1e-7)
+        assert tile[x**2 + y**2 <= surfaces.SPAWN_RADIUS**2].max() != pytest.approx(0.0, abs=1e-4)  # not the centre
+        h, half = surfaces.terrain_heights(name, 3.0, 1, cell=0.01, width=1.5, spawn_x=-1.0)
+        assert half == (1.5, 0.75)
+        np.testing.assert_array_equal(tile[1:-1], h[1:-1])
 
 
 @pytest.mark.parametrize("name", sorted(surfaces.TERRAINS))
@@ -189,6 +207,28 @@ def test_robot_stands_on_each_tile_of_a_two_terrain_env():
         assert np.abs(p[:, 2] - other).max() > 3e-3, "worlds 0 and 1 stand on different ground"
 
 
+def test_robot_stands_at_the_spawn_of_a_strip():
+    """Two terrains as 3 m x 1 m strips, spawning 1 m behind their centres: each world starts at its strip's spawn
+    (not its centre), stands there, and its feet touch that strip's heights."""
+    cfg = g1_stand(num_envs=2, terrain=("grass", "cobblestone"), terrain_size=3.0, terrain_width=1.0,
+                   terrain_spawn_x=-1.0)  # fmt: skip
+    env = G1Env(cfg)
+    grid = surfaces.terrain_grid(cfg.terrain_tiles(), 3.0, cfg.seed, 1.0, -1.0)
+    assert grid.heights.shape == (201, 301)
+    np.testing.assert_allclose(env.spawn_origin.numpy(), [[-1.0, 0.0], [-1.0, 1.0]])
+    torch.testing.assert_close(env.base_pos[:, :2], env.spawn_origin)
+    ratio = _standing_grf_sums(env).mean(0) / (torch.as_tensor(env.sim.world_mass) * G)
+    assert torch.all((ratio - 1).abs() < 0.03), ratio
+    assert torch.all((env.base_pos[:, :2] - env.spawn_origin).norm(dim=1) < 0.3)  # still on its own spawn
+    d = env.sim.solver.mjw_data
+    nc = int(d.nacon.numpy()[0])
+    pos, world = d.contact.pos.numpy()[:nc], d.contact.worldid.numpy()[:nc]
+    for w in range(2):
+        p = pos[world == w]
+        assert len(p) >= 2 and np.all(np.abs(p[:, 0] + 1.0) < surfaces.SPAWN_RADIUS)
+        np.testing.assert_allclose(p[:, 2], _heights_at(grid, p[:, :2]), atol=1.5e-3)
+
+
 def test_terrain_names_cycle_over_worlds():
     cfg = G1EnvConfig(num_envs=5, terrain=("grass", "grass", "gravel")).validate()  # duplicates allowed
     assert cfg.terrain_tiles() == ("grass", "gravel")
@@ -197,6 +237,8 @@ def test_terrain_names_cycle_over_worlds():
     assert G1EnvConfig.from_dict(json.loads(json.dumps(cfg.to_dict()))).terrain == cfg.terrain
     one = G1EnvConfig(num_envs=2, terrain="gravel").validate()
     assert one.terrain_tiles() == ("gravel",) and one.surface_per_world() == ["gravel"] * 2
+    edge = G1EnvConfig(terrain="gravel", terrain_size=3.0, terrain_width=1.0, terrain_spawn_x=-1.15).validate()
+    assert G1EnvConfig.from_dict(json.loads(json.dumps(edge.to_dict()))) == edge  # spawn disc touching the x edge
 
 
 @pytest.mark.parametrize(
@@ -210,6 +252,14 @@ def test_terrain_names_cycle_over_worlds():
         ({"terrain": "grass", "surface": ("carpet",)}, "surface: leave it at"),
         ({"terrain": ("grass", "gravel"), "surface": ("carpet",)}, r"contact preset\(s\) \['grass', 'gravel'\]"),
         ({"terrain": "grass", "terrain_size": 0.5}, "terrain_size"),
+        ({"terrain": "grass", "terrain_width": 0.0}, "terrain_width: must be a finite number >= 1 m, got 0.0"),
+        ({"terrain_width": -3.0}, "terrain_width"),
+        ({"terrain_width": float("nan")}, "terrain_width"),
+        ({"terrain_width": float("inf")}, "terrain_width"),
+        ({"terrain_spawn_x": 4.7}, r"terrain_spawn_x: must lie within \+-4.65 m of the tile centre"),
+        ({"terrain_size": 3.0, "terrain_spawn_x": -1.2}, r"terrain_spawn_x: .*\+-1.15 m"),
+        ({"terrain_spawn_x": float("nan")}, "terrain_spawn_x"),
+        ({"terrain_spawn_x": "0"}, "terrain_spawn_x"),
     ],
 )
 def test_bad_surface_config_names_the_field(overrides, match):

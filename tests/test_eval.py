@@ -203,18 +203,33 @@ def test_rollout_drives_mixed_footwear_and_floors_per_world():
 
 
 def test_terrain_protocol_is_one_rollout_with_a_tile_per_terrain():
-    from quietwalk_warp.eval.protocols import run_terrain
+    from quietwalk_warp.envs import surfaces
+    from quietwalk_warp.eval.protocols import TERRAIN_SPEED, TERRAINS, run_terrain, terrain_strip
     from quietwalk_warp.policies import load_policy
 
     pol = load_policy(MODELS / "d1_policy.pt")
     stats, runs = run_terrain(pol, trials=2, seconds=0.2, settle_s=0.1, terrains=("grass", "cobblestone"),
-                              footwear=("barefoot", "sneaker"), env_overrides={"terrain_size": 2.0})  # fmt: skip
+                              footwear=("barefoot", "sneaker"), env_overrides={"terrain_width": 1.0})  # fmt: skip
     assert list(stats) == ["grass/barefoot", "grass/sneaker", "cobblestone/barefoot", "cobblestone/sneaker"]
     assert len(runs) == 1 and len({frozenset(m) for m in stats.values()}) == 1  # same metrics in every cell
     assert stats["grass/barefoot"]["fall_rate"] == {"mean": 0.0, "std": 0.0, "n": 2}
     cfg = runs[0].env_config
     assert tuple(cfg["terrain"]) == ("grass",) * 4 + ("cobblestone",) * 4 and tuple(cfg["surface"]) == ("flat",)
     assert tuple(cfg["footwear"]) == ("barefoot", "barefoot", "sneaker", "sneaker") * 2
+    # the strip follows the rollout's length (0.2 s: 2.2 m), the override its width
+    assert cfg["terrain_size"] == pytest.approx(2.2) and cfg["terrain_width"] == 1.0
+    assert cfg["terrain_spawn_x"] == pytest.approx(-0.1)
+    # the default protocol's strips (no env built): the walk at the commanded speed ends 1 m before the +x edge
+    for seconds in (0.2, 10.0):
+        strip = terrain_strip(TERRAIN_SPEED, seconds)
+        ncol = surfaces.terrain_grid_shape(TERRAINS, strip["terrain_size"], strip["terrain_width"])[1]
+        ahead = 0.5 * (ncol - 1) * 0.01 - strip["terrain_spawn_x"]  # [m] spawn to the +x edge (1 cm cells)
+        assert ahead >= TERRAIN_SPEED * seconds + 1.0 - 1e-9
+        assert strip["terrain_spawn_x"] - surfaces.SPAWN_RADIUS >= -0.5 * strip["terrain_size"]  # disc on the strip
+    assert terrain_strip(TERRAIN_SPEED, 10.0) == {"terrain_size": 12.0, "terrain_width": 3.0, "terrain_spawn_x": -5.0}
+    # host memory ~ cells: 5 M for 10 m squares, 1.8 M for 12 m x 3 m strips
+    assert surfaces.terrain_grid_shape(TERRAINS, 10.0) == (5001, 1001)
+    assert surfaces.terrain_grid_shape(TERRAINS, 12.0, 3.0) == (1501, 1201)
 
 
 def test_policy_loader_kinds_and_layouts(tmp_path):

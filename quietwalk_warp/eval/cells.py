@@ -3,7 +3,7 @@ so a whole protocol runs as one batched rollout (one device, one process, worlds
 
 World ``c * trials + k`` is trial ``k`` of cell ``c``; trials differ by the env's seeded reset (initial joint
 offsets), so a run is reproducible under its seed. Cells on rough terrain stand on their terrain's tile of the env's
-one heightfield (``G1EnvConfig.terrain`` per world; a world starts at its tile's centre, ``env.spawn_origin``).
+one heightfield (``G1EnvConfig.terrain`` per world; a world starts at its tile's spawn, ``env.spawn_origin``).
 Perturbations are written per world after the env is built: action latency, friction and payload through the env's
 domain randomization (``G1EnvConfig.domain_rand`` with ranges that draw nothing), pushes as a velocity kick
 (``rollout.VelocityKick``).

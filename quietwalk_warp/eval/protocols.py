@@ -2,8 +2,8 @@
 
 * ``paper``: forward 1.2 m/s, 4 footwear x 4 floors, N trials: MNL / PNL (the noise measure, plugged in as
   ``noise``), peak and mean GRF, landing force, touchdown speed, tracking, falls, gait, GRF-predictor error;
-* ``terrain``: five rough terrains x 4 footwear at 1.0 m/s, one env (a terrain tile of its heightfield each): falls,
-  slip, tracking, posture;
+* ``terrain``: five rough terrains x 4 footwear at 1.0 m/s, one env (a terrain strip of its heightfield each, long
+  enough for the walk: :func:`terrain_strip`): falls, slip, tracking, posture;
 * ``suite``: the velocity + gait + robustness suite (``eval.suite``).
 
 ``noise(arrays) -> (mnl (N,), pnl (N,))`` [dBA] scores a recording (``RolloutRecorder.arrays()``); the acoustics
@@ -12,6 +12,7 @@ package provides it (this stage does not import it: the noise measure sits above
 
 from __future__ import annotations
 
+import math
 import time
 from typing import Callable
 
@@ -24,6 +25,8 @@ FLOORS = ("concrete", "carpet", "wood", "yoga_mat")
 TERRAINS = ("grass", "gravel", "cobblestone", "stone_slab", "asphalt")
 PAPER_SPEED, TERRAIN_SPEED = 1.2, 1.0  # [m/s]
 PROTOCOLS = ("paper", "terrain", "suite")
+TERRAIN_STRIP_MARGIN_M = 2.0  # [m] strip length beyond the commanded walk: half behind the spawn, half past its end
+TERRAIN_STRIP_WIDTH_M = 3.0  # [m] strip width along y: +-1.5 m of sideways drift before the next terrain's strip
 
 #: metric (per-world key) -> (column label, unit) of the tables. The GRF is the simulator's true vertical force per
 #: foot: peak = max over the 500 Hz substeps (and feet and steps), mean = mean over them; landing force = the 500 Hz
@@ -77,16 +80,29 @@ def run_paper(policy, *, trials: int = 5, seconds: float = 10.0, settle_s: float
     return run.stats(), run
 
 
+def terrain_strip(speed: float = TERRAIN_SPEED, seconds: float = 10.0) -> dict:
+    """The terrain protocol's tile layout as G1EnvConfig fields: strips long enough that a world walking ``speed``
+    [m/s] along x for ``seconds`` stays on its own terrain (a robot past a tile's x edge falls off the field, which
+    would count as a fall): length = |speed| x seconds + :data:`TERRAIN_STRIP_MARGIN_M`, the spawn half the margin
+    from the edge behind it (so the commanded walk ends half the margin before the far edge), width
+    :data:`TERRAIN_STRIP_WIDTH_M`. 1 m/s x 10 s: 12 m x 3 m strips, spawn at x = -5 m from the tile centre."""
+    length = abs(speed) * seconds + TERRAIN_STRIP_MARGIN_M
+    spawn = math.copysign(0.5 * (length - TERRAIN_STRIP_MARGIN_M), -speed)
+    return {"terrain_size": length, "terrain_width": TERRAIN_STRIP_WIDTH_M, "terrain_spawn_x": spawn}
+
+
 def run_terrain(policy, *, trials: int = 5, seconds: float = 10.0, settle_s: float = 2.0, device: str = "cpu",
                 seed: int = 0, terrains=TERRAINS, footwear=FOOTWEAR,
                 env_overrides: dict | None = None) -> tuple[dict, list[CellRun]]:  # fmt: skip
-    """The terrain protocol as one rollout: one env whose heightfield holds a tile per terrain (``envs.surfaces.
-    terrain_grid``: every tile at the finest terrain's cell, so host memory ~0.5 GB per 1e6 cells, 2.5 GB for the
-    five terrains at the default 10 m), terrain x footwear x trials as worlds; ``env_overrides`` are G1EnvConfig
-    fields (e.g. ``terrain_size``). Returns ({"terrain/footwear": stats}, [the run])."""
+    """The terrain protocol as one rollout: one env whose heightfield holds a strip per terrain (``envs.surfaces.
+    terrain_grid``, laid out by :func:`terrain_strip` for this ``seconds``; every strip at the finest terrain's
+    cell, so host memory ~0.5 GB per 1e6 cells: 0.9 GB for the five terrains over 10 s), terrain x footwear x trials
+    as worlds; ``env_overrides`` are G1EnvConfig fields, over the strip's (e.g. ``terrain_width``). Returns
+    ({"terrain/footwear": stats}, [the run])."""
     cells = [Cell(f"{t}/{fw}", (TERRAIN_SPEED, 0.0, 0.0), fw, None, terrain=t) for t in terrains for fw in footwear]
+    overrides = {**terrain_strip(TERRAIN_SPEED, seconds), **(env_overrides or {})}
     run = run_cells(policy, cells, trials=trials, seconds=seconds, settle_s=settle_s, device=device, seed=seed,
-                    env_overrides=env_overrides)  # fmt: skip
+                    env_overrides=overrides)  # fmt: skip
     return run.stats(), [run]
 
 
