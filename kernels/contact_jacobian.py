@@ -351,7 +351,8 @@ def contact_jacobian_reference(chains, q, projected_gravity, eps: float = 1e-6) 
     q = np.asarray(q, dtype=np.float64)
     up = -np.asarray(projected_gravity, dtype=np.float64)
     up = up / np.linalg.norm(up, axis=-1, keepdims=True)
-    height = lambda qq: np.einsum("bfk,bk->bf", sole_positions_reference(chains, qq), up)
+    def height(qq):
+        return np.einsum("bfk,bk->bf", sole_positions_reference(chains, qq), up)
     J = np.zeros((q.shape[0], NUM_FEET, q.shape[1]))
     for j in range(q.shape[1]):
         dq = np.zeros_like(q)

@@ -82,7 +82,7 @@ def main() -> None:
     if model_cfg.get("extra_inputs"):
         inputs += " + " + " + ".join(model_cfg["extra_inputs"])
     meta = {
-        "model": f"GRF PINN, configuration C1 (full loss"
+        "model": "GRF PINN, configuration C1 (full loss"
         + (f" + rigid-body mass prior, weight {weights['mass']}" if weights.get("mass") else "")
         + f", smoothness weight {weights.get('smooth')}), inputs: {inputs}"
         + f", contact model: {model_cfg.get('contact_model', 'vertical')}",

@@ -149,7 +149,8 @@ def test_full_g1_with_shoes_starts_on_and_stays_on_its_spheres(exported, name):
     data = mujoco.MjData(model)
     mujoco.mj_resetDataKeyframe(model, data, 0)
     mujoco.mj_forward(model, data)
-    geom = lambda name: mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, name)
+    def geom(name):
+        return mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, name)
     sphere_ids = {s: [geom(f"{s}_foot_{i}_{r}") for i, r in enumerate(SPHERE_ROLES)] for s in ("left", "right")}
     bottoms = [min(data.geom_xpos[g, 2] - model.geom_size[g, 0] for g in ids) for ids in sphere_ids.values()]
     menagerie_keyframe_clearance = -0.0018637524  # the same for the unmodified menagerie g1.xml

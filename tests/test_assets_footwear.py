@@ -57,10 +57,11 @@ def test_primitive_box_shoe_under_a_box_foot_closed_form():
     densities it equals the single box they make together."""
     foot_size, shoe_size = (0.20, 0.07, 0.03), (0.20, 0.07, 0.01)
     foot_c, shoe_c = (0.03, 0.0, -0.02), (0.03, 0.0, -0.04)
-    solid = lambda size, c: geo.to_trimesh(geo.prism(
-        np.array([[c[0] - size[0] / 2, -size[1] / 2], [c[0] + size[0] / 2, -size[1] / 2],
-                  [c[0] + size[0] / 2, size[1] / 2], [c[0] - size[0] / 2, size[1] / 2]]),
-        c[2] - size[2] / 2, c[2] + size[2] / 2))  # fmt: skip
+    def solid(size, c):
+        return geo.to_trimesh(geo.prism(
+            np.array([[c[0] - size[0] / 2, -size[1] / 2], [c[0] + size[0] / 2, -size[1] / 2],
+                      [c[0] + size[0] / 2, size[1] / 2], [c[0] - size[0] / 2, size[1] / 2]]),
+            c[2] - size[2] / 2, c[2] + size[2] / 2))  # fmt: skip
     foot, shoe = solid(foot_size, foot_c), solid(shoe_size, shoe_c)
     assert foot.is_watertight and shoe.is_watertight
     p_foot, p_shoe = mesh_mass_properties(foot, 2000.0), mesh_mass_properties(shoe, 1100.0)

@@ -1,7 +1,6 @@
 """Bad input through the CLI: one-line errors with exit code 2, nothing run from a crafted file, nothing damaged."""
 
 import json
-import os
 import subprocess
 import sys
 

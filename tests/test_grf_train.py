@@ -193,7 +193,8 @@ def test_cli_ablation_train_eval_plots(tmp_path, capsys):
     parser = argparse.ArgumentParser(prog="quietwalk")
     register(parser.add_subparsers(dest="command"))
     data = tmp_path / "d.h5"
-    run = lambda *argv: parser.parse_args([str(a) for a in argv]).func(parser.parse_args([str(a) for a in argv]))
+    def run(*argv):
+        return parser.parse_args([str(a) for a in argv]).func(parser.parse_args([str(a) for a in argv]))
     assert run("grf-synth", data, "--sessions", 4, "--test-sessions", 2, "--steps", 80) == 0
     cfg = tmp_path / "cfg.json"
     cfg.write_text(json.dumps({"model": TINY_MODEL, "label": "grf"}))

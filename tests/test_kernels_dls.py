@@ -124,10 +124,10 @@ def test_gradcheck_float64(device, options):
     J = J.to(device).requires_grad_()
     tau = tau.to(device).requires_grad_()
     lam = torch.tensor(0.3, dtype=torch.float64, device=device, requires_grad=True)
-    assert torch.autograd.gradcheck(lambda J, t, l: dls_project(J, t, l, **options), (J, tau, lam), eps=1e-6, atol=1e-7)
+    assert torch.autograd.gradcheck(lambda J, t, damping: dls_project(J, t, damping, **options), (J, tau, lam), eps=1e-6, atol=1e-7)
     lam_rows = torch.rand(J.shape[0], dtype=torch.float64, generator=gen).add(0.1).to(device).requires_grad_()
     assert torch.autograd.gradcheck(
-        lambda J, t, l: dls_project(J, t, l, **options), (J, tau, lam_rows), eps=1e-6, atol=1e-7
+        lambda J, t, damping: dls_project(J, t, damping, **options), (J, tau, lam_rows), eps=1e-6, atol=1e-7
     )
 
 

@@ -149,7 +149,8 @@ def synthetic_session(
     tau_mean = 0.5 * (tau + np.concatenate([tau[:1], tau[:-1]]))
     imu_acc = -9.81 * gravity[pick]
     imu_acc[:, 2] += grf_50.sum(1) / 35.0 - 9.81
-    f32 = lambda a: np.ascontiguousarray(a, dtype=np.float32)
+    def f32(a):
+        return np.ascontiguousarray(a, dtype=np.float32)
     return {
         "q": f32(q[pick]),
         "qd": f32(qd),

@@ -88,7 +88,8 @@ class WindowSet:
         lookup = {m: i for i, m in enumerate(mode_names)}
         self.mode_names = mode_names
         self.device = torch.device(device)
-        as_t = lambda a, dt=torch.float32: torch.as_tensor(np.ascontiguousarray(a), dtype=dt, device=self.device)
+        def as_t(a, dt=torch.float32):
+            return torch.as_tensor(np.ascontiguousarray(a), dtype=dt, device=self.device)
         empty = np.zeros((0,))
         width = sum(FIELDS[name].row_shape[0] for name in fields)
         self.features = as_t(np.concatenate(features) if features else np.zeros((0, width)))
