@@ -25,6 +25,20 @@ NENV=${NENV:-4096}
 mkdir -p "$RUN" "$OUT"
 nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader
 python -m quietwalk_warp.cli --version
+compact_to_out() {
+  # $RUN/checkpoint.pt -> $OUT/checkpoint_light.pt (< 10 MB: kept in git as checkpoints/PRESET/) + history.json,
+  # each written beside its target and renamed, so $OUT never holds half a file
+  python - <<PY
+from quietwalk_warp.rl.train import compact_checkpoint, read_checkpoint
+import torch, json, os
+ck = compact_checkpoint(read_checkpoint("$RUN/checkpoint.pt"))
+torch.save(ck, "$OUT/checkpoint_light.pt.part")
+os.replace("$OUT/checkpoint_light.pt.part", "$OUT/checkpoint_light.pt")
+json.dump(ck["history"], open("$OUT/history.json.part", "w"))
+os.replace("$OUT/history.json.part", "$OUT/history.json")
+print("light checkpoint at iteration", ck["iteration"])
+PY
+}
 case "$mode" in
   check)
     python -c "import warp, newton, mujoco, mujoco_warp, torch; print('warp', warp.__version__, 'newton', newton.__version__, 'mujoco', mujoco.__version__, 'torch', torch.__version__, torch.version.cuda)"
@@ -180,16 +194,14 @@ case "$mode" in
     done
     # LAUNCH="python -m torch.distributed.run --standalone --nproc_per_node=1 -m quietwalk_warp.cli train --distributed":
     # the same piece through torchrun and rsl-rl's NCCL path (#8's one-GPU run)
+    # a lease can end mid-call (device time spent, a machine taken back): the compact checkpoint reaches $OUT every
+    # SNAPSHOT_S seconds while training runs, so a killed call still brings back its last atomic checkpoint
+    ( while sleep "${SNAPSHOT_S:-60}"; do [ -f "$RUN/checkpoint.pt" ] && compact_to_out > /dev/null 2>&1; done ) &
+    snapshots=$!
     ${LAUNCH:-python -m quietwalk_warp.cli train} --preset "$PRESET" --num-envs "$NENV" --device cuda:0 --run-dir "$RUN" \
       --resume --time-budget "$secs" ${TRAIN_ARGS:-} 2>&1 | grep -v "^Module\|Could not find git" | tail -80
-    python - <<PY
-from quietwalk_warp.rl.train import compact_checkpoint, read_checkpoint
-import torch, json
-ck = compact_checkpoint(read_checkpoint("$RUN/checkpoint.pt"))  # < 10 MB: kept in git as checkpoints/PRESET/
-torch.save(ck, "$OUT/checkpoint_light.pt")
-json.dump(ck["history"], open("$OUT/history.json", "w"))
-print("light checkpoint at iteration", ck["iteration"])
-PY
+    kill "$snapshots" 2>/dev/null; wait "$snapshots" 2>/dev/null
+    compact_to_out
     # (export runs on the developer machine: the staged Warp has no CPU kernel compiler)
     ;;
 esac
