@@ -320,7 +320,7 @@ class G1Env(EnvViews, EpisodeLog, VecEnv):
         yaw = (2.0 * self._rand(n) - 1.0) * math.pi if cfg.reset_yaw else torch.zeros(n, device=self.device)
         root = torch.zeros(n, 7, device=self.device)
         root[:, :2] = self._spawn_origin
-        root[:, 2] = g1_model.DEFAULT_PELVIS_HEIGHT + self.sole_drop
+        root[:, 2] = g1_model.DEFAULT_PELVIS_HEIGHT + cfg.reset_height_margin + self.sole_drop
         root[:, 5], root[:, 6] = torch.sin(0.5 * yaw), torch.cos(0.5 * yaw)
         new_q = torch.cat([root, q], dim=1)
         torch.where(m, new_q, torch.nan_to_num(self._joint_q), out=self._joint_q)

@@ -260,6 +260,8 @@ def test_terrain_names_cycle_over_worlds():
         ({"terrain_size": 3.0, "terrain_spawn_x": -1.2}, r"terrain_spawn_x: .*\+-1.15 m"),
         ({"terrain_spawn_x": float("nan")}, "terrain_spawn_x"),
         ({"terrain_spawn_x": "0"}, "terrain_spawn_x"),
+        ({"reset_height_margin": -0.01}, r"reset_height_margin: must lie in \[0, 0.2\] m, got -0.01"),
+        ({"reset_height_margin": float("nan")}, "reset_height_margin"),
     ],
 )
 def test_bad_surface_config_names_the_field(overrides, match):
@@ -275,3 +277,16 @@ def test_bad_surface_config_names_the_field(overrides, match):
 def test_too_stiff_surface_for_the_step_is_refused():
     with pytest.raises(ValueError, match="too stiff for sim_dt"):
         G1Env(g1_stand(num_envs=1, surface=("concrete",), sim_dt=0.005, decimation=4))
+
+
+def test_reset_height_margin_raises_the_spawn_by_exactly_itself():
+    """The terrain protocol's reset margin (a noisy reset pose's soles stay out of a heightfield's prisms): the
+    pelvis starts higher by exactly the margin, the joints as without it."""
+    def spawn(margin):
+        env = G1Env(g1_stand(num_envs=2, terrain="asphalt", terrain_size=3.0, reset_height_margin=margin))
+        env.reset()
+        return env.base_pos.clone(), env.q.clone()
+
+    (z0, q0), (z1, q1) = spawn(0.0), spawn(0.015)
+    assert torch.allclose(z1[:, 2] - z0[:, 2], torch.full((2,), 0.015), atol=1e-6)
+    assert torch.equal(z1[:, :2], z0[:, :2]) and torch.equal(q1, q0)

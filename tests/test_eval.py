@@ -226,7 +226,8 @@ def test_terrain_protocol_is_one_rollout_with_a_tile_per_terrain():
         ahead = 0.5 * (ncol - 1) * 0.01 - strip["terrain_spawn_x"]  # [m] spawn to the +x edge (1 cm cells)
         assert ahead >= TERRAIN_SPEED * seconds + 1.0 - 1e-9
         assert strip["terrain_spawn_x"] - surfaces.SPAWN_RADIUS >= -0.5 * strip["terrain_size"]  # disc on the strip
-    assert terrain_strip(TERRAIN_SPEED, 10.0) == {"terrain_size": 12.0, "terrain_width": 3.0, "terrain_spawn_x": -5.0}
+    assert terrain_strip(TERRAIN_SPEED, 10.0) == {"terrain_size": 12.0, "terrain_width": 3.0, "terrain_spawn_x": -5.0,
+                                                  "reset_height_margin": 0.015}
     # host memory ~ cells: 5 M for 10 m squares, 1.8 M for 12 m x 3 m strips
     assert surfaces.terrain_grid_shape(TERRAINS, 10.0) == (5001, 1001)
     assert surfaces.terrain_grid_shape(TERRAINS, 12.0, 3.0) == (1501, 1201)

@@ -80,6 +80,10 @@ def run_paper(policy, *, trials: int = 5, seconds: float = 10.0, settle_s: float
     return run.stats(), run
 
 
+TERRAIN_RESET_MARGIN_M = 0.015
+"""[m] extra pelvis height at the terrain protocol's resets (``G1EnvConfig.reset_height_margin``)."""
+
+
 def terrain_strip(speed: float = TERRAIN_SPEED, seconds: float = 10.0) -> dict:
     """The terrain protocol's tile layout as G1EnvConfig fields: strips long enough that a world walking ``speed``
     [m/s] along x for ``seconds`` stays on its own terrain (a robot past a tile's x edge falls off the field, which
@@ -88,7 +92,10 @@ def terrain_strip(speed: float = TERRAIN_SPEED, seconds: float = 10.0) -> dict:
     :data:`TERRAIN_STRIP_WIDTH_M`. 1 m/s x 10 s: 12 m x 3 m strips, spawn at x = -5 m from the tile centre."""
     length = abs(speed) * seconds + TERRAIN_STRIP_MARGIN_M
     spawn = math.copysign(0.5 * (length - TERRAIN_STRIP_MARGIN_M), -speed)
-    return {"terrain_size": length, "terrain_width": TERRAIN_STRIP_WIDTH_M, "terrain_spawn_x": spawn}
+    # the trials' noisy reset poses put a sole up to ~7 mm into the ground: on a heightfield that can throw a robot
+    # off in its first step (an eval artefact, not the policy's fall), so the pelvis starts 1.5 cm higher
+    return {"terrain_size": length, "terrain_width": TERRAIN_STRIP_WIDTH_M, "terrain_spawn_x": spawn,
+            "reset_height_margin": TERRAIN_RESET_MARGIN_M}
 
 
 def run_terrain(policy, *, trials: int = 5, seconds: float = 10.0, settle_s: float = 2.0, device: str = "cpu",
