@@ -180,6 +180,19 @@ def _heights_at(grid, xy):
             + (h[r0 + 1, c0] * (1 - fc) + h[r0 + 1, c0 + 1] * fc) * fr)  # fmt: skip
 
 
+def _stands_at_spawn_contacts(env) -> list[np.ndarray]:
+    """Each world starts at its spawn, stands there (sum GRF = m g within 3 %, still within 0.3 m of it); returns
+    the world's contact points (K, 3) [m] from MuJoCo Warp's contact buffer, one array per world."""
+    torch.testing.assert_close(env.base_pos[:, :2], env.spawn_origin)
+    ratio = _standing_grf_sums(env).mean(0) / (torch.as_tensor(env.sim.world_mass) * G)
+    assert torch.all((ratio - 1).abs() < 0.03), ratio
+    assert torch.all((env.base_pos[:, :2] - env.spawn_origin).norm(dim=1) < 0.3)  # still on its own spawn
+    d = env.sim.solver.mjw_data
+    nc = int(d.nacon.numpy()[0])
+    pos, world = d.contact.pos.numpy()[:nc], d.contact.worldid.numpy()[:nc]
+    return [pos[world == w] for w in range(env.num_envs)]
+
+
 def test_robot_stands_on_each_tile_of_a_two_terrain_env():
     """Two terrains, four worlds (cycled: grass, cobblestone, grass, cobblestone; barefoot and sneaker on each):
     each world spawns on its own tile, stands there, and its feet touch that tile's heights, not the other's."""
@@ -191,15 +204,8 @@ def test_robot_stands_on_each_tile_of_a_two_terrain_env():
     tile = np.array([0, 1, 0, 1])
     np.testing.assert_array_equal(env.spawn_origin.numpy(), grid.tile_origins[tile])
     assert env.spawn_origin[1, 1] == pytest.approx(2.0)
-    torch.testing.assert_close(env.base_pos[:, :2], env.spawn_origin)
-    ratio = _standing_grf_sums(env).mean(0) / (torch.as_tensor(env.sim.world_mass) * G)
-    assert torch.all((ratio - 1).abs() < 0.03), ratio
-    assert torch.all((env.base_pos[:, :2] - env.spawn_origin).norm(dim=1) < 0.3)  # still on its own spawn
-    d = env.sim.solver.mjw_data
-    nc = int(d.nacon.numpy()[0])
-    pos, world = d.contact.pos.numpy()[:nc], d.contact.worldid.numpy()[:nc]
-    for w in range(4):
-        p = pos[world == w]
+    contacts = _stands_at_spawn_contacts(env)
+    for w, p in enumerate(contacts):
         assert len(p) >= 2
         own = _heights_at(grid, p[:, :2])
         other = _heights_at(grid, p[:, :2] + grid.tile_origins[1 - tile[w]] - grid.tile_origins[tile[w]])
@@ -216,15 +222,8 @@ def test_robot_stands_at_the_spawn_of_a_strip():
     grid = surfaces.terrain_grid(cfg.terrain_tiles(), 3.0, cfg.seed, 1.0, -1.0)
     assert grid.heights.shape == (201, 301)
     np.testing.assert_allclose(env.spawn_origin.numpy(), [[-1.0, 0.0], [-1.0, 1.0]])
-    torch.testing.assert_close(env.base_pos[:, :2], env.spawn_origin)
-    ratio = _standing_grf_sums(env).mean(0) / (torch.as_tensor(env.sim.world_mass) * G)
-    assert torch.all((ratio - 1).abs() < 0.03), ratio
-    assert torch.all((env.base_pos[:, :2] - env.spawn_origin).norm(dim=1) < 0.3)  # still on its own spawn
-    d = env.sim.solver.mjw_data
-    nc = int(d.nacon.numpy()[0])
-    pos, world = d.contact.pos.numpy()[:nc], d.contact.worldid.numpy()[:nc]
-    for w in range(2):
-        p = pos[world == w]
+    contacts = _stands_at_spawn_contacts(env)
+    for p in contacts:
         assert len(p) >= 2 and np.all(np.abs(p[:, 0] + 1.0) < surfaces.SPAWN_RADIUS)
         np.testing.assert_allclose(p[:, 2], _heights_at(grid, p[:, :2]), atol=1.5e-3)
 
