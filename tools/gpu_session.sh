@@ -5,7 +5,7 @@
 # The staged Warp has no CPU kernel compiler: run CPU-side steps (export, CPU tests) on the developer machine.
 #   bash tools/gpu_session.sh bench            # device info, raw Newton vs env, kernels, GRF predictor -> $OUT/bench.json
 #   bash tools/gpu_session.sh check            # versions + the CUDA tests (those that need no CPU Warp kernels)
-#   bash tools/gpu_session.sh train SECONDS    # one resumable D1 training piece -> $OUT (light checkpoint, export)
+#   bash tools/gpu_session.sh train SECONDS    # one resumable D1 training piece -> $OUT (light checkpoint every SNAPSHOT_S)
 #   bash tools/gpu_session.sh train-suite SECONDS  # a piece, then the suite on its checkpoint (GPU) -> $OUT/suite
 #   bash tools/gpu_session.sh dr               # DR + gait clock CUDA tests; the env with DR on vs off vs raw Newton
 #   bash tools/gpu_session.sh sweep            # raw vs env at 4,096 worlds under several solver settings
