@@ -362,9 +362,9 @@ class G1EnvConfig:
 
     def terrain_tiles(self) -> tuple[str, ...]:
         """The heightfield's tiles: ``terrain``'s distinct names in first-appearance order (() without a terrain)."""
-        if self.terrain is None:
-            return ()
-        return (self.terrain,) if isinstance(self.terrain, str) else tuple(dict.fromkeys(self.terrain))
+        from .surfaces import tile_names
+
+        return () if self.terrain is None else tile_names(self.terrain)
 
     def terrain_per_world(self) -> list[str] | None:
         """Terrain name of each world (``terrain`` cycled over the worlds), or None without a terrain."""

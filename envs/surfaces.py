@@ -280,10 +280,15 @@ def check_strip(size: float, width: float | None = None, spawn_x: float = 0.0) -
                          f"SPAWN_RADIUS {SPAWN_RADIUS} m), got {spawn_x!r}")  # fmt: skip
 
 
+def tile_names(names) -> tuple[str, ...]:
+    """The tiles of a terrain field: a name, or the distinct names of a sequence in first-appearance order."""
+    return (names,) if isinstance(names, str) else tuple(dict.fromkeys(names))
+
+
 def terrain_grid_shape(names, size: float, width: float | None = None) -> tuple[int, int]:
     """(nrow, ncol) of :func:`terrain_grid`'s field for these names, without generating it (memory: cells x ~500 B
     on the host at Newton's ``finalize``)."""
-    names = (names,) if isinstance(names, str) else tuple(dict.fromkeys(names))
+    names = tile_names(names)
     cell = min(get_terrain(name).cell for name in names)
     ncol = int(round(size / cell)) + 1
     nrow = ncol if width is None else int(round(width / cell)) + 1
@@ -383,9 +388,7 @@ def terrain_grid(names, size: float, seed: int = 0, width: float | None = None, 
     spawn ``spawn_x`` along x from its centre (the module docstring has the layout). Every tile is
     :func:`terrain_heights` (same ``seed``, ``width``, ``spawn_x``) at the finest preset cell of ``names``, so a
     one-name grid is exactly ``terrain_heights(name, size, seed, width=width, spawn_x=spawn_x)`` at the origin."""
-    if isinstance(names, str):
-        names = (names,)
-    names = tuple(dict.fromkeys(names))
+    names = tile_names(names)
     if not names:
         raise ValueError("terrain: expected a non-empty tuple of names, got ()")
     cell = min(get_terrain(name).cell for name in names)
@@ -393,13 +396,9 @@ def terrain_grid(names, size: float, seed: int = 0, width: float | None = None, 
     m = tiles[0].shape[0]
     heights = np.empty(terrain_grid_shape(names, size, width), dtype=np.float32)
     for k, tile in enumerate(tiles):
-        rows = slice(k * (m - 1), k * (m - 1) + m)
-        if k == 0:
-            heights[rows] = tile
-        else:  # the shared seam row: the mean of both tiles' edges
-            seam = 0.5 * (heights[k * (m - 1)] + tile[0])
-            heights[rows] = tile
-            heights[k * (m - 1)] = seam
+        heights[k * (m - 1) : k * (m - 1) + m] = tile
+        if k:  # the row two tiles share: the mean of both tiles' edges
+            heights[k * (m - 1)] = 0.5 * (tiles[k - 1][-1] + tile[0])
     pitch = (m - 1) * cell
     origins = np.zeros((len(names), 2), dtype=np.float32)
     origins[:, 1] = pitch * np.arange(len(names))
