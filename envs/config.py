@@ -71,7 +71,8 @@ class RewardConfig:
         }
     )
     # [m/s] and [rad/s]: std of the exp tracking kernels. 0.5 (mjlab / Isaac Lab G1) for D1's first 1,202 iterations,
-    # which then stayed ~0.2 m/s under forward commands (1.02 at 1.2 m/s); 0.35 from there on (1.14 at iteration 2,087)
+    # which then stayed ~0.2 m/s under forward commands (1.02 at 1.2 m/s); 0.35 from there on (1.14 at iteration 2,087).
+    # The gait-clock D1 preset (rl.config.preset_g1_flat) is back at 0.5: 0.35 left it no gradient to start walking
     tracking_sigma: float = 0.35
     upright_sigma: float = 0.3  # projected-gravity xy norm scale
     air_time_target: float = 0.4  # [s] swing time the air-time term rewards beyond

@@ -161,6 +161,11 @@ def preset_g1_flat(num_envs: int = 4096, device: str = "cuda:0") -> TrainConfig:
     """
     env = g1_flat(num_envs=num_envs, device=device, action_mode="offset", surface=D1_FLOORS, foot_collision="spheres")
     env.domain_rand.enabled = True
+    # the anchors' tracking std (mjlab, Isaac Lab and unitree_rl_gym's G1: 0.5 m/s): at 0.35 a policy stepping in place
+    # under a 1 m/s command earns exp(-0.86^2 / 0.35^2) = 0.002 of the tracking reward and ~10x less gradient towards
+    # walking than at 0.5; the gait-clock run held 0.35 for its first 482 iterations and did not move forward (0.00 m/s
+    # at 0.3 commanded, 0.07 at 0.6)
+    env.rewards.tracking_sigma = 0.5
     env.commands.lin_vel_x = (-0.5, 1.0)
     stages = [
         CurriculumStage("walk", 0, lin_vel_x=(-0.5, 1.0), lin_vel_y=(-0.3, 0.3), ang_vel_z=(-0.8, 0.8)),
