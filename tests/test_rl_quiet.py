@@ -179,10 +179,10 @@ def test_the_quiet_curriculum_waits_for_tracking_before_each_later_stage():
     cur = Curriculum(preset_g1_quiet(8, "cpu").curriculum)
     assert cur.update(0, env, 0.0) and cur.stage_name == "quiet-1" and footwear == [("barefoot",)]
     assert float(env.impact_alpha[0]) == pytest.approx(0.2 * D2_ALPHA)
-    assert not cur.update(150, env, 0.5) and cur.stage_name == "quiet-1"  # tracking below 0.6: alpha held
-    assert cur.update(150, env, 0.7) and cur.stage_name == "quiet-2"
+    assert not cur.update(150, env, 0.5) and cur.stage_name == "quiet-1"  # tracking below the gate: alpha held
+    assert cur.update(150, env, 0.8) and cur.stage_name == "quiet-2"
     assert env.cfg.rewards.impact_alpha == pytest.approx(0.5 * D2_ALPHA)
-    assert cur.update(400, env, 0.7) and cur.stage_name == "all-footwear"  # both late stages at once, in order
+    assert cur.update(400, env, 0.8) and cur.stage_name == "all-footwear"  # both late stages at once, in order
     assert [(e["stage"], e["iteration"]) for e in cur.entered][-2:] == [("shoes", 400), ("all-footwear", 400)]
     assert footwear[-2:] == [("barefoot", "skate_shoe", "sneaker"), ("barefoot", "skate_shoe", "sneaker", "high_heel")]
     assert float(env.impact_alpha[1]) == pytest.approx(D2_ALPHA) and weights == {}

@@ -148,6 +148,9 @@ class TrainConfig:
 D1_FLOORS = ("concrete", "wood", "carpet", "yoga_mat")
 """The floor presets D1 trains and is judged on (per world, cycled): not MuJoCo's soft default ground."""
 ALL_FOOTWEAR = ("barefoot", "skate_shoe", "sneaker", "high_heel")
+GATE_TRACKING = 0.75
+"""The tracking reward (rollout mean, normalised to [0, 1]) a gated curriculum stage waits for: at the tracking std
+0.5 a policy stepping in place under D1's commands already scores ~0.6 (~0.45 at 0.35), a walk within 0.2 m/s ~0.85."""
 
 
 def preset_g1_flat(num_envs: int = 4096, device: str = "cuda:0") -> TrainConfig:
@@ -169,9 +172,9 @@ def preset_g1_flat(num_envs: int = 4096, device: str = "cuda:0") -> TrainConfig:
     env.commands.lin_vel_x = (-0.5, 1.0)
     stages = [
         CurriculumStage("walk", 0, lin_vel_x=(-0.5, 1.0), lin_vel_y=(-0.3, 0.3), ang_vel_z=(-0.8, 0.8)),
-        CurriculumStage("fast", 300, min_tracking=0.6, lin_vel_x=(-0.8, 1.6), lin_vel_y=(-0.5, 0.5),
+        CurriculumStage("fast", 300, min_tracking=GATE_TRACKING, lin_vel_x=(-0.8, 1.6), lin_vel_y=(-0.5, 0.5),
                         ang_vel_z=(-1.1, 1.1)),  # fmt: skip
-        CurriculumStage("footwear", 600, min_tracking=0.6, footwear=ALL_FOOTWEAR),
+        CurriculumStage("footwear", 600, min_tracking=GATE_TRACKING, footwear=ALL_FOOTWEAR),
     ]
     ppo = PPOConfig(symmetry=True)
     return TrainConfig(task="g1-flat", env=env, ppo=ppo, curriculum=stages, max_iterations=3000)
@@ -192,7 +195,7 @@ def quiet_stages(*, alpha: float = 0.0, contact_velocity: float = 0.0) -> list[C
     contact-velocity term's (0: none); the stages are the same for both, scaled 0.2, 0.5, 1."""
     def stage(name, it, frac, footwear=None):  # noqa: ANN001
         weights = {"contact_velocity": frac * contact_velocity} if contact_velocity else {}
-        return CurriculumStage(name, it, min_tracking=None if it == 0 else 0.6, impact_alpha=frac * alpha,
+        return CurriculumStage(name, it, min_tracking=None if it == 0 else GATE_TRACKING, impact_alpha=frac * alpha,
                                footwear=footwear, reward_weights=weights)  # fmt: skip
 
     return [
