@@ -185,9 +185,11 @@ class G1EnvConfig:
     terrain_width: float | None = None  # [m] each terrain tile's width along y; None: terrain_size (square tiles)
     terrain_spawn_x: float = 0.0  # [m] spawn x from a tile's centre (its spawn disc, SPAWN_RADIUS, inside the tile)
     reset_joint_noise: float = 0.1  # [rad] uniform half-width around the default pose at reset
-    # [m] extra pelvis height at reset: a noisy reset pose can put a sole a few mm into the ground, which a plane
-    # pushes out gently but a heightfield's prism contacts can throw the robot off (rough terrains want ~0.015)
-    reset_height_margin: float = 0.0
+    # [m] at reset each world's pelvis rises until its lowest foot collision point is this far above the ground
+    # (never lowered; 0: off): a noisy reset pose can put a foot's lowest point ~2 cm into the ground (0.1 rad), which
+    # a plane pushes out gently but a heightfield's prism contacts can throw the robot off (envs.reset_lift)
+    reset_ground_clearance: float = 0.001
+    reset_height_margin: float = 0.0  # [m] extra pelvis height at reset, on top of the ground-clearance lift
     reset_yaw: bool = True  # random initial heading
     termination_height: float = 0.45  # [m] pelvis below this ends the episode (fall)
     termination_tilt: float = 1.22  # [rad] pelvis tilt beyond this ends the episode (70 deg)
@@ -275,6 +277,9 @@ class G1EnvConfig:
             raise ValueError(f"reset_joint_noise: must be >= 0, got {self.reset_joint_noise}")
         if not (math.isfinite(self.reset_height_margin) and 0.0 <= self.reset_height_margin <= 0.2):
             raise ValueError(f"reset_height_margin: must lie in [0, 0.2] m, got {self.reset_height_margin}")
+        v = self.reset_ground_clearance
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not (math.isfinite(v) and 0.0 <= v <= 0.05):
+            raise ValueError(f"reset_ground_clearance: must lie in [0, 0.05] m, got {v!r}")
         self._validate_footwear_and_surfaces()
         c = self.commands
         for name in ("lin_vel_x", "lin_vel_y", "ang_vel_z", "resample_time"):

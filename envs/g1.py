@@ -27,6 +27,7 @@ from .rewards import REWARD_TERMS
 from .sim import G1Sim
 from .step_graph import StepGraph
 from .episode_log import EpisodeLog
+from .reset_lift import ResetLift
 from .views import EnvViews
 
 POSTURE_JOINTS = (12, 13, 14) + tuple(range(15, 29))
@@ -170,6 +171,7 @@ class G1Env(EnvViews, EpisodeLog, VecEnv):
         self._sole_drop = torch.as_tensor(self.sim.sole_drop, device=d)
         self._spawn_origin = torch.as_tensor(self.sim.spawn_origin, device=d)
         self.domain_rand = DomainRandomizer(self, cfg)
+        self._reset_lift = ResetLift(self.sim, cfg, d)
         self._sensed_prev = None  # the previous step's sensed frame (observation latency)
         self._impact_forces_used = None  # (N, 2) [N] the forces the impact term penalised in the last step
         # each foot's phase offset (gait clock), made once: no host-to-device copy inside a captured step
@@ -327,6 +329,9 @@ class G1Env(EnvViews, EpisodeLog, VecEnv):
         torch.nan_to_num(self._joint_qd, out=self._joint_qd).masked_fill_(m, 0.0)
         self._world_mask[:n].copy_(mask)
         self._sim_reset_worlds()  # also refreshes the sole states and pelvis-frame vectors of the reset worlds
+        if cfg.reset_ground_clearance > 0:  # no foot sphere may start in the ground (a heightfield throws it off)
+            self._reset_lift.raise_pelvis(self._joint_q, self._body_q, mask)
+            self._sim_reset_worlds()  # the bodies and soles at the raised pelvis
         zero = lambda t: t.masked_fill_(m if t.dim() > 1 else mask, 0)  # noqa: E731
         for t in (self.actions, self.last_actions, self.qdd, self.feet_air_time, self.last_air_time, self._sole_vz_prev):
             zero(t)

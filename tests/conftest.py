@@ -1,4 +1,5 @@
-"""Shared test setup: the devices to run on, the ``gpu`` and ``slow`` markers, and the standing-env fixture.
+"""Shared test setup: the devices to run on, the ``gpu`` and ``slow`` markers, the standing-env fixture and a
+reference for the feet's lowest collision point.
 
 * ``DEVICES``: "cpu", plus "cuda:0" where a CUDA device exists; parametrise device tests over it.
 * ``@pytest.mark.gpu``: the test needs a CUDA device and is skipped (with the reason) where there is none; no
@@ -59,3 +60,20 @@ def one_torch_thread():
     torch.set_num_threads(1)
     yield
     torch.set_num_threads(old)
+
+
+def lowest_foot_points(env):
+    """(N,) [m] world z of each world's lowest foot collision point (sphere centre z - radius over both feet), from
+    the env's body poses and the model's foot spheres (numpy, independent of ``envs.reset_lift``)."""
+    import numpy as np
+    from scipy.spatial.transform import Rotation
+
+    s = env.sim
+    xform, scale, body_q = s.model.shape_transform.numpy(), s.model.shape_scale.numpy(), env.body_poses.cpu().numpy()
+    out = np.full(env.num_envs, np.inf)
+    for w in range(env.num_envs):
+        for f, b in enumerate(s.foot_body):
+            shapes = s.foot_shapes[w, f]
+            centres = Rotation.from_quat(body_q[w, b, 3:]).apply(xform[shapes, :3]) + body_q[w, b, :3]
+            out[w] = min(out[w], float((centres[:, 2] - scale[shapes, 0]).min()))
+    return out

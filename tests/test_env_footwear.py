@@ -9,6 +9,7 @@ from quietwalk_warp.envs import surfaces
 from quietwalk_warp.envs.config import G1EnvConfig, assign_mix, g1_stand
 from quietwalk_warp.envs.g1 import G1Env
 from quietwalk_warp.robot import DEFAULT_PELVIS_HEIGHT
+from conftest import lowest_foot_points
 
 pytestmark = pytest.mark.slow  # builds G1 envs
 
@@ -54,7 +55,11 @@ def test_four_footwear_stand_with_their_weight_and_compensated_height(shod_env):
     np.testing.assert_allclose(env.sole_drop.numpy(), sole_drop, atol=1e-7)
 
     env.reset()
-    np.testing.assert_allclose(env.base_pos[:, 2].numpy(), DEFAULT_PELVIS_HEIGHT + sole_drop, atol=1e-6)
+    # the default pose puts every foot ~2 mm into the plane: the reset lift raises each world until its lowest foot
+    # point is at the clearance, by the same height for every footwear (leg-length compensation)
+    lift = env.base_pos[:, 2].numpy() - (DEFAULT_PELVIS_HEIGHT + sole_drop)
+    np.testing.assert_allclose(lowest_foot_points(env), env.cfg.reset_ground_clearance, atol=1e-6)
+    assert np.all((lift > 0) & (lift < env.cfg.reset_ground_clearance + 0.003)) and np.ptp(lift) < 2e-4, lift
     grf, height = stand(env)
     ratio = grf / (torch.as_tensor(mass) * G)
     assert torch.all((ratio - 1).abs() < 0.03), ratio

@@ -261,6 +261,12 @@ def test_terrain_names_cycle_over_worlds():
         ({"terrain_spawn_x": "0"}, "terrain_spawn_x"),
         ({"reset_height_margin": -0.01}, r"reset_height_margin: must lie in \[0, 0.2\] m, got -0.01"),
         ({"reset_height_margin": float("nan")}, "reset_height_margin"),
+        ({"reset_ground_clearance": -0.001}, r"reset_ground_clearance: must lie in \[0, 0.05\] m, got -0.001"),
+        ({"reset_ground_clearance": 0.06}, "reset_ground_clearance"),
+        ({"reset_ground_clearance": float("inf")}, "reset_ground_clearance"),
+        ({"reset_ground_clearance": float("nan")}, "reset_ground_clearance"),
+        ({"reset_ground_clearance": True}, "reset_ground_clearance"),
+        ({"reset_ground_clearance": "0.001"}, "reset_ground_clearance"),
     ],
 )
 def test_bad_surface_config_names_the_field(overrides, match):

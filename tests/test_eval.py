@@ -219,6 +219,7 @@ def test_terrain_protocol_is_one_rollout_with_a_tile_per_terrain():
     # the strip follows the rollout's length (0.2 s: 2.2 m), the override its width
     assert cfg["terrain_size"] == pytest.approx(2.2) and cfg["terrain_width"] == 1.0
     assert cfg["terrain_spawn_x"] == pytest.approx(-0.1)
+    assert cfg["reset_height_margin"] == 0.0 and cfg["reset_ground_clearance"] > 0  # the reset lift takes the feet out
     # the default protocol's strips (no env built): the walk at the commanded speed ends 1 m before the +x edge
     for seconds in (0.2, 10.0):
         strip = terrain_strip(TERRAIN_SPEED, seconds)
@@ -227,7 +228,7 @@ def test_terrain_protocol_is_one_rollout_with_a_tile_per_terrain():
         assert ahead >= TERRAIN_SPEED * seconds + 1.0 - 1e-9
         assert strip["terrain_spawn_x"] - surfaces.SPAWN_RADIUS >= -0.5 * strip["terrain_size"]  # disc on the strip
     assert terrain_strip(TERRAIN_SPEED, 10.0) == {"terrain_size": 12.0, "terrain_width": 3.0, "terrain_spawn_x": -5.0,
-                                                  "reset_height_margin": 0.015}
+                                                  "reset_height_margin": 0.0}
     # host memory ~ cells: 5 M for 10 m squares, 1.8 M for 12 m x 3 m strips
     assert surfaces.terrain_grid_shape(TERRAINS, 10.0) == (5001, 1001)
     assert surfaces.terrain_grid_shape(TERRAINS, 12.0, 3.0) == (1501, 1201)

@@ -80,8 +80,9 @@ def run_paper(policy, *, trials: int = 5, seconds: float = 10.0, settle_s: float
     return run.stats(), run
 
 
-TERRAIN_RESET_MARGIN_M = 0.015
-"""[m] extra pelvis height at the terrain protocol's resets (``G1EnvConfig.reset_height_margin``)."""
+TERRAIN_RESET_MARGIN_M = 0.0
+"""[m] extra pelvis height at the terrain protocol's resets (``G1EnvConfig.reset_height_margin``): none, the reset
+lift (``G1EnvConfig.reset_ground_clearance``) already starts every foot just above the ground."""
 
 
 def terrain_strip(speed: float = TERRAIN_SPEED, seconds: float = 10.0) -> dict:
@@ -92,8 +93,8 @@ def terrain_strip(speed: float = TERRAIN_SPEED, seconds: float = 10.0) -> dict:
     :data:`TERRAIN_STRIP_WIDTH_M`. 1 m/s x 10 s: 12 m x 3 m strips, spawn at x = -5 m from the tile centre."""
     length = abs(speed) * seconds + TERRAIN_STRIP_MARGIN_M
     spawn = math.copysign(0.5 * (length - TERRAIN_STRIP_MARGIN_M), -speed)
-    # the trials' noisy reset poses put a sole up to ~7 mm into the ground: on a heightfield that can throw a robot
-    # off in its first step (an eval artefact, not the policy's fall), so the pelvis starts 1.5 cm higher
+    # the trials' noisy reset poses put a foot's lowest point up to ~2 cm into the ground, which on a heightfield can
+    # throw a robot off in its first step (an eval artefact, not the policy's fall): the env's reset lift takes it out
     return {"terrain_size": length, "terrain_width": TERRAIN_STRIP_WIDTH_M, "terrain_spawn_x": spawn,
             "reset_height_margin": TERRAIN_RESET_MARGIN_M}
 
