@@ -398,6 +398,26 @@ def test_warm_start_continues_from_the_trained_weights(dataset_path, trained, tm
         train_grf(dataset_path, tmp_path / "other", other, init=out / "best.pt", log=None)
 
 
+def test_warm_start_may_add_the_peak_head_and_keeps_every_trained_weight(dataset_path, trained, tmp_path):
+    """A shipped predictor refreshed into the peak-head recipe: the trained Sequence-Net rows, KANs and normalisation
+    load, the two new head rows keep their initialisation, so before any real step (lr 1e-12) the step-mean force is
+    the trained model's and the peak lies above it; turning a field off is still refused."""
+    out, _ = trained
+    peak_cfg = _config(epochs=1, steps_per_epoch=1, lr=1e-12, lr_min=1e-12)
+    peak_cfg.model = GRFModelConfig(**{**TINY_MODEL, "peak_head": True})
+    train_grf(dataset_path, tmp_path / "peak", peak_cfg, init=out / "best.pt", log=None)
+    before = GRFPredictor.from_checkpoint(out / "best.pt", use_cuda_graph=False)
+    after_mean = GRFPredictor.from_checkpoint(tmp_path / "peak" / "last.pt", use_cuda_graph=False)
+    after_peak = GRFPredictor.from_checkpoint(tmp_path / "peak" / "last.pt", use_cuda_graph=False, output="peak")
+    history = torch.randn(5, before.history, 93, generator=torch.Generator().manual_seed(0)) * 0.05
+    f0, f1, peak = before.predict(history), after_mean.predict(history), after_peak.predict(history)
+    assert torch.allclose(f0, f1, atol=1e-3), (f0, f1)
+    assert torch.all(peak >= f1 - 1e-4) and not torch.allclose(peak, f1)
+    back = _config(epochs=1)
+    with pytest.raises(ValueError, match="peak_head"):
+        train_grf(dataset_path, tmp_path / "back", back, init=tmp_path / "peak" / "last.pt", log=None)
+
+
 def test_cli_init_errors_name_the_problem(dataset_path, tmp_path, capsys):
     from quietwalk_warp.cli import main
 

@@ -253,17 +253,39 @@ def _comparable(d: dict) -> dict:
     return {k: v for k, v in d.items() if k not in ("epochs", "device", "lr_decay_epochs", "lr_min")}
 
 
+WIDENING_FIELDS = ("peak_head", "mass_anchor")
+"""Model-config fields a warm start may turn on over its checkpoint: the landing-peak head (two more outputs of the
+Sequence-Net's last layer, started fresh) and the mass anchor (a pose buffer; M(q) shifts by the KAN's constant value
+at the default pose). Everything the trained model has is kept, so a shipped predictor can be refreshed into them."""
+
+
 def _warm_start(model: GRFPINN, init: str | Path, config: GRFTrainConfig, log) -> None:
-    """Load a trained checkpoint's weights, normalisation buffers and DLS damping into ``model`` (same model config)."""
+    """Load a trained checkpoint's weights, normalisation buffers and DLS damping into ``model`` (same model config,
+    except the ``WIDENING_FIELDS`` it may turn on)."""
     trained, ckpt = load_checkpoint(init, "cpu")  # checks the format and version
     theirs, ours = asdict(trained.config), asdict(config.model)
     differ = sorted(k for k in ours if ours[k] != theirs.get(k))
-    if differ:
-        raise ValueError(f"train_grf: init {init} has another model config (fields {', '.join(differ)}); "
-                         "warm start needs the same architecture")  # fmt: skip
-    model.load_state_dict(trained.state_dict())
+    widened = [k for k in differ if k in WIDENING_FIELDS and ours[k] and not theirs.get(k)]
+    if set(differ) - set(widened):
+        raise ValueError(f"train_grf: init {init} has another model config (fields "
+                         f"{', '.join(k for k in differ if k not in widened)}); warm start needs the same "
+                         "architecture (it may only add: " + ", ".join(WIDENING_FIELDS) + ")")  # fmt: skip
+    state = model.state_dict()
+    for key, value in trained.state_dict().items():
+        if key not in state:
+            raise ValueError(f"train_grf: init {init}: parameter {key} has no place in this model")
+        target = state[key]
+        if target.shape == value.shape:
+            target.copy_(value)
+        elif key.startswith("sequence.head.") and target.shape[1:] == value.shape[1:] and \
+                target.shape[0] > value.shape[0]:  # fmt: skip
+            target[: value.shape[0]].copy_(value)  # the peak head's rows keep their initialisation
+        else:
+            raise ValueError(f"train_grf: init {init}: parameter {key} is {tuple(value.shape)}, this model's "
+                             f"{tuple(target.shape)}")  # fmt: skip
     model.dls_damping = trained.dls_damping
-    log(f"warm start from {init} (its epoch {ckpt.get('epoch', '?')})")
+    extra = f", adding {', '.join(widened)}" if widened else ""
+    log(f"warm start from {init} (its epoch {ckpt.get('epoch', '?')}){extra}")
 
 
 def learning_rate(config: GRFTrainConfig, epoch: int) -> float:
