@@ -14,10 +14,15 @@ MODELS = importlib.resources.files("quietwalk_warp.models")
 
 def test_d1_policy_loads_and_acts():
     policy, meta = load_exported_policy(MODELS / "d1_policy.pt")
-    assert meta["obs"]["size"] == 6 * 96 and meta["action"]["size"] == 29 and meta["action_mode"] == "offset"
+    # the gait clock's (sin, cos) closes each 96-entry proprioceptive frame
+    assert meta["obs"]["size"] == 6 * 98 and meta["action"]["size"] == 29 and meta["action_mode"] == "offset"
+    assert "gait_clock" in [e.get("name") for e in meta["obs"]["frame"]]
     actions = policy(torch.zeros(3, meta["obs"]["size"]))
     assert actions.shape == (3, 29) and torch.isfinite(actions).all()
     assert meta["git"] and meta["iteration"] > 0 and meta["evaluation_cpu"]["results_by_command"]
+    # what it was shipped on: a walk at 1.0 m/s (the gait ranges judged), not the old 7.7 Hz shuffle
+    walk = meta["evaluation_cpu"]["results_by_command"]["forward_1.0/barefoot/concrete"]
+    assert walk["pass"] and not walk["gait_failed"]
 
 
 def test_grf_pinn_loads_and_predicts_forces():
