@@ -69,6 +69,8 @@ def main() -> None:
     ap.add_argument("--name", required=True, help="file stem under quietwalk_warp/models, e.g. grf_pinn_c1_tau")
     ap.add_argument("--trained-on", required=True)
     ap.add_argument("--truth-json", default=None, help="eval-grf --target grf --json output (metrics vs truth)")
+    ap.add_argument("--data-json", default=None, help="JSON describing the training data (files, commands, splits); "
+                    "default: the v1-v6 collections described here")
     ap.add_argument("--extra", default=None, help="JSON file of further keys for the model's JSON (e.g. comparisons)")
     args = ap.parse_args()
     run = Path(args.run)
@@ -85,14 +87,15 @@ def main() -> None:
         "model": "GRF PINN, configuration C1 (full loss"
         + (f" + rigid-body mass prior, weight {weights['mass']}" if weights.get("mass") else "")
         + f", smoothness weight {weights.get('smooth')}), inputs: {inputs}"
-        + f", contact model: {model_cfg.get('contact_model', 'vertical')}",
+        + f", contact model: {model_cfg.get('contact_model', 'vertical')}"
+        + (", landing-peak head (trained on grf_max)" if model_cfg.get("peak_head") else ""),
         "file": f"{args.name}.pt",
         "git_revision_at_training": ck.get("git"),  # of the epoch that wrote best.pt
         "git_revision_at_shipping": subprocess.check_output(["git", "rev-parse", "HEAD"], text=True).strip(),
         "train_config": ck["config"],
         "trained_on": args.trained_on,
         "warm_started_from": ck.get("init_from"),  # train-grf --init, or None (trained from scratch)
-        "data": DATA,
+        "data": json.loads(Path(args.data_json).read_text()) if args.data_json else DATA,
         "metrics_test": metrics,
         "best_epoch": ck["epoch"] + 1,
         "best_val_loss": ck["val"]["loss"],
