@@ -188,6 +188,33 @@ def test_the_quiet_curriculum_waits_for_tracking_before_each_later_stage():
     assert float(env.impact_alpha[1]) == pytest.approx(D2_ALPHA) and weights == {}
 
 
+def test_d1_shoes_wait_for_their_gap_after_the_fast_stage():
+    """after_previous: at iteration 1,125 the windowed gate opened both of D1's late stages at once (the shoes' 600
+    had long passed); now the shoes wait 300 iterations in the fast stage, also across a resume."""
+    from types import SimpleNamespace
+
+    from quietwalk_warp.rl.config import preset_g1_flat
+    from quietwalk_warp.rl.curriculum import Curriculum
+
+    footwear = []
+    env = SimpleNamespace(cfg=SimpleNamespace(commands=SimpleNamespace(), rewards=SimpleNamespace(impact_alpha=0.0)),
+                          impact_alpha=torch.zeros(2), set_footwear=footwear.append,
+                          set_reward_weight=lambda *a: None)  # fmt: skip
+    stages = preset_g1_flat(8, "cpu").curriculum
+    cur = Curriculum(stages)
+    assert cur.update(0, env, 0.0) and cur.stage_name == "walk"
+    assert cur.update(1125, env, 0.8) and cur.stage_name == "fast" and footwear == []
+    assert not cur.update(1424, env, 0.8) and cur.stage_name == "fast"
+    resumed = Curriculum(stages)
+    resumed.load_state_dict(cur.state_dict(), env)
+    assert not resumed.update(1424, env, 0.8) and resumed.update(1425, env, 0.8) and resumed.stage_name == "footwear"
+    assert footwear[-1] == ("barefoot", "skate_shoe", "sneaker", "high_heel")
+    bad = preset_g1_flat(8, "cpu")
+    bad.curriculum[2].after_previous = -1
+    with pytest.raises(ValueError, match="after_previous"):
+        bad.validate()
+
+
 @pytest.mark.slow
 def test_the_quiet_curriculum_enters_its_stages_in_training_and_survives_resume(tmp_path):
     """quiet_stages (alpha and the contact-velocity weight both staged) on the tiny config, one stage per iteration:

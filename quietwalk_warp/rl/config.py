@@ -69,11 +69,13 @@ class PPOConfig:
 @dataclass
 class CurriculumStage:
     """One stage: applied when training reaches ``start_iteration`` (or, if ``min_tracking`` is set, once the
-    linear-velocity tracking reward (per second, normalised to [0, 1]) stays above it after that iteration)."""
+    linear-velocity tracking reward (per second, normalised to [0, 1]) stays above it after that iteration), and not
+    before ``after_previous`` iterations in the stage before it (so that gated stages cannot open together)."""
 
     name: str
     start_iteration: int = 0
     min_tracking: float | None = None
+    after_previous: int = 0
     lin_vel_x: tuple[float, float] | None = None  # [m/s]
     lin_vel_y: tuple[float, float] | None = None
     ang_vel_z: tuple[float, float] | None = None
@@ -118,6 +120,9 @@ class TrainConfig:
             raise ValueError("env.foot_collision: 'menagerie' feet cannot wear the curriculum's shoes; use 'spheres'")
         last = -1
         for s in self.curriculum:
+            if not isinstance(s.after_previous, int) or s.after_previous < 0:
+                raise ValueError(f"curriculum: stage {s.name!r} after_previous must be an int >= 0, got "
+                                 f"{s.after_previous!r}")  # fmt: skip
             if s.start_iteration < last:
                 raise ValueError(f"curriculum: stage {s.name!r} starts before the previous one")
             last = s.start_iteration
@@ -174,7 +179,8 @@ def preset_g1_flat(num_envs: int = 4096, device: str = "cuda:0") -> TrainConfig:
         CurriculumStage("walk", 0, lin_vel_x=(-0.5, 1.0), lin_vel_y=(-0.3, 0.3), ang_vel_z=(-0.8, 0.8)),
         CurriculumStage("fast", 300, min_tracking=GATE_TRACKING, lin_vel_x=(-0.8, 1.6), lin_vel_y=(-0.5, 0.5),
                         ang_vel_z=(-1.1, 1.1)),  # fmt: skip
-        CurriculumStage("footwear", 600, min_tracking=GATE_TRACKING, footwear=ALL_FOOTWEAR),
+        # the shoes come 300 iterations into the fast commands at the earliest: at one gate, both opened together
+        CurriculumStage("footwear", 600, min_tracking=GATE_TRACKING, after_previous=300, footwear=ALL_FOOTWEAR),
     ]
     ppo = PPOConfig(symmetry=True)
     return TrainConfig(task="g1-flat", env=env, ppo=ppo, curriculum=stages, max_iterations=3000)

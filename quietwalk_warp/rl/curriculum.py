@@ -26,6 +26,10 @@ class Curriculum:
             nxt = self.stages[self.stage_index + 1]
             if iteration < nxt.start_iteration or (nxt.min_tracking is not None and tracking < nxt.min_tracking):
                 break
+            # a checkpoint without the record of when stages were entered waits for nothing
+            entered_at = self.entered[-1].get("iteration") if self.entered and self.stage_index >= 0 else None
+            if entered_at is not None and iteration - int(entered_at) < nxt.after_previous:
+                break
             self.stage_index += 1
             apply_stage(nxt, env)
             self.entered.append({"stage": nxt.name, "iteration": int(iteration), "tracking": round(float(tracking), 3)})
