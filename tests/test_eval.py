@@ -238,13 +238,18 @@ def test_policy_loader_kinds_and_layouts(tmp_path):
     from quietwalk_warp.policies import env_config_from_layout, load_policy
 
     ts = load_policy(MODELS / "d1_policy.pt")
-    assert ts.kind == "torchscript" and not ts.env_config().gait.enabled  # an old export: 96-entry frames
+    assert ts.kind == "torchscript" and ts.env_config().gait.enabled  # 98-entry frames: the gait clock closes each
     onnx = load_policy(MODELS / "d1_policy.onnx")
-    x = torch.randn(3, 576)
+    x = torch.randn(3, 588)
     torch.testing.assert_close(onnx(x), ts(x), atol=1e-4, rtol=1e-4)
-    with pytest.raises(ValueError, match="size 576"):
+    with pytest.raises(ValueError, match="size 588"):
         ts(torch.randn(1, 10))
     layout = json.loads((MODELS / "d1_policy.json").read_text())
+    # an export from before the clock (96-entry frames) runs with the clock off
+    layout["obs"]["frame"] = [e for e in layout["obs"]["frame"] if e.get("name") != "gait_clock"]
+    layout["obs"].update(frame_size=96, size=96 * 6)
+    layout.pop("gait", None)
+    assert not env_config_from_layout(layout).gait.enabled
     layout["obs"].update(frame_size=98, size=98 * 6)
     layout["obs"]["frame"].append({"name": "gait_clock", "size": 2, "unit": "sin, cos"})
     layout["gait"] = {"enabled": True, "period": 0.7}

@@ -56,16 +56,19 @@ def test_eval_paper_tiny_writes_tables_and_figures(tmp_path, capsys):
     assert main(["tradeoff", str(out / "paper.json"), "--alpha", "1"]) == 2  # one alpha for two policies
 
 
-def test_eval_suite_fails_the_shipped_shuffle(tmp_path, capsys):
+def test_eval_suite_judges_the_shipped_walk_by_its_gait(tmp_path, capsys):
+    """The shipped D1 walks (the shuffle it replaced failed here on touchdowns per foot per second): standing
+    passes, the 1.2 m/s walk is judged on its gait metrics and steps at a walking cadence, the robustness block
+    runs; an unknown command is a one-line error."""
     out = tmp_path / "suite"
     assert main(["eval", str(MODELS / "d1_policy.pt"), "--protocol", "suite", "--tiny", "--suite-commands", "stand",
                  "forward_1.2", "--out", str(out)]) == 0  # fmt: skip
     js = json.loads((out / "suite.json").read_text())
     judged = js["policies"]["d1_policy"]["judged"]
     assert judged["stand/barefoot/concrete"]["pass"]
-    assert not judged["forward_1.2/barefoot/concrete"]["pass"]  # 7.7 touchdowns/s, 60 ms swings: not a walk
-    assert "touchdowns_per_foot_per_s" in judged["forward_1.2/barefoot/concrete"]["gait_failed"]
-    assert "robust/latency_40ms" in judged and not judged["robust/latency_40ms"]["pass"]
+    walk = judged["forward_1.2/barefoot/concrete"]
+    assert "touchdowns_per_foot_per_s" not in walk["gait_failed"] and "swing_duration_s" not in walk["gait_failed"]
+    assert "robust/latency_40ms" in judged
     assert main(["eval", str(MODELS / "d1_policy.pt"), "--protocol", "suite", "--tiny", "--suite-commands",
                  "moonwalk", "--out", str(out)]) == 2  # fmt: skip
     assert "moonwalk" in capsys.readouterr().err
@@ -91,7 +94,7 @@ def test_sim2sim_runs_a_second_and_matches_the_envs_first_observations():
 
     rollout(env, pol, 5, [Obs()])
     mj = mujoco_rollout(pol, np.array([1.2, 0.0, 0.0]), 50)
-    assert not mj["fell"] and mj["obs"].shape == (51, 576)
+    assert not mj["fell"] and mj["obs"].shape == (51, 588)
     torch.testing.assert_close(torch.as_tensor(mj["obs"][:6]), torch.stack(seen), atol=1e-3, rtol=0)
     v = mj["base_lin_vel"][25:, 0, 0].mean()
     assert 0.8 < v < 1.5  # it walks forward in MuJoCo C too

@@ -171,8 +171,10 @@ def test_shipped_predictors_load_through_the_safe_loader(name):
     from quietwalk_warp.models import grf_model_path
 
     model, ckpt = load_checkpoint(grf_model_path(name))
-    assert not model.config.mass_anchor and model.dynamics.anchor_pose is None  # trained before the anchor existed
-    assert not model.config.peak_head and isinstance(ckpt["nominal_mass"], np.ndarray)
+    # c1 and c1_imu were refreshed on the walking D1 into the anchored recipes with the peak head; c1_tau predates both
+    refreshed = name != "c1_tau"
+    assert model.config.mass_anchor == refreshed and (model.dynamics.anchor_pose is not None) == refreshed
+    assert model.config.peak_head == refreshed and isinstance(ckpt["nominal_mass"], np.ndarray)
 
 
 def test_evaluate_refuses_unknown_split_and_breakdown(files):

@@ -76,6 +76,6 @@ def test_peak_loss_term_and_refusals(peak_run, tmp_path):
     cfg = GRFTrainConfig(epochs=1, steps_per_epoch=1, label="grf", model=GRFModelConfig(**TINY, peak_head=True))
     with pytest.raises(ValueError, match="'grf_max'"):
         train_grf(ds, tmp_path / "r", cfg, log=None)
-    model, _ = load_checkpoint("quietwalk_warp/models/grf_pinn_c1.pt")
+    model, _ = load_checkpoint("quietwalk_warp/models/grf_pinn_c1_tau.pt")  # a shipped model without the head
     with pytest.raises(ValueError, match="peak head"):
         GRFPredictor(model, output="peak")

@@ -133,7 +133,9 @@ def test_ground_truth_cannot_leak_through_a_real_predictor():
     predicted = torch.stack(seen)  # (3, 2 worlds, 2 feet) [N]: the predictor ran once per step
     # the term is the predictor's -alpha (f_L^2 + f_R^2), per second times the control period (not the truth's)
     torch.testing.assert_close(clean, -1e-5 * predicted.square().sum(2) * env.dt)
-    assert (clean < 0).all()  # the term ran (a zero would pass trivially)
+    # the term ran (a zero would pass trivially); at the first step after a reset the torque and accelerometer
+    # histories are still empty and the refreshed c1_imu predicts no force
+    assert (clean[1:] < 0).all()
     dirty = impact_terms(True)
     torch.testing.assert_close(dirty, clean, rtol=0, atol=0)
     assert float(env.grf_max.max()) == 1e4  # the garbage was really there
@@ -254,11 +256,14 @@ def test_the_quiet_curriculum_enters_its_stages_in_training_and_survives_resume(
 
 
 def test_train_feeds_the_predictors_peak_where_it_has_the_head(tmp_path, capsys):
-    """auto: a step-mean model (shipped c1) feeds its mean; asking a head-less model for its peak is a one-line
-    error before any env is built."""
+    """auto: a model with the head (shipped c1) feeds its peak, a step-mean model (shipped c1_tau) its mean; asking
+    a head-less model for its peak is a one-line error before any env is built."""
     from quietwalk_warp.cli import main
 
-    base = ["train", "--preset", "g1-quiet", "--device", "cpu", "--num-envs", "4", "--dry-run", "--grf-predictor", "c1"]
+    head = ["train", "--preset", "g1-quiet", "--device", "cpu", "--num-envs", "4", "--dry-run", "--grf-predictor", "c1"]
+    assert main([*head, "--run-dir", str(tmp_path / "p")]) == 0
+    assert "(peak force)" in capsys.readouterr().err
+    base = [*head[:-1], "c1_tau"]
     assert main([*base, "--run-dir", str(tmp_path / "a")]) == 0
     assert "(mean force)" in capsys.readouterr().err
     assert main([*base, "--grf-output", "peak", "--run-dir", str(tmp_path / "b")]) == 2

@@ -26,7 +26,9 @@ CONTACT_THRESHOLD = 1.0  # [N] per-foot vertical force above which a foot is in 
 class MujocoG1:
     """The G1 in MuJoCo C with a ground plane, stepped under a policy exactly as the layout JSON says."""
 
-    def __init__(self, layout: dict, *, mjcf: str | None = None):
+    def __init__(self, layout: dict, *, mjcf: str | None = None, ground_clearance: float = 0.0):
+        """``ground_clearance`` [m]: lift the reset pose until the lowest foot sphere is this far above the plane,
+        as the env's ``reset_ground_clearance`` does (0: the plain default pelvis height)."""
         import mujoco
 
         self.mj = mujoco
@@ -59,7 +61,17 @@ class MujocoG1:
         self.period = float((layout.get("gait") or {}).get("period", 0.8))
         self.feet = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, n) for n in robot.FOOT_BODIES]
         self.q0 = robot.DEFAULT_POSE.astype(np.float64)
+        self.ground_clearance = float(ground_clearance)
         self.reset()
+
+    def lowest_foot_point(self) -> float:
+        """[m] the lowest point of the feet's collision spheres (centre z - radius) at the current pose."""
+        m, d = self.m, self.d
+        sphere = self.mj.mjtGeom.mjGEOM_SPHERE
+        colliding = lambda g: m.geom_contype[g] or m.geom_conaffinity[g]  # noqa: E731
+        z = [d.geom_xpos[g, 2] - m.geom_size[g, 0] for g in range(m.ngeom)
+             if m.geom_bodyid[g] in self.feet and m.geom_type[g] == sphere and colliding(g)]  # fmt: skip
+        return float(min(z)) if z else 0.0
 
     def reset(self) -> None:
         m, d = self.m, self.d
@@ -68,6 +80,9 @@ class MujocoG1:
         d.qpos[3:7] = [1.0, 0.0, 0.0, 0.0]
         d.qpos[self.qadr] = self.q0
         self.mj.mj_forward(m, d)
+        if self.ground_clearance > 0:  # the env's reset lift, so both start from the same height
+            d.qpos[2] += max(0.0, self.ground_clearance - self.lowest_foot_point())
+            self.mj.mj_forward(m, d)
         self.steps, self.action = 0, np.zeros(robot.NUM_JOINTS)
         self.command = np.zeros(3)
         frame = self.frame()
@@ -144,7 +159,7 @@ class MujocoG1:
 def mujoco_rollout(policy, command, steps: int, *, mjcf: str | None = None) -> dict:
     """Run ``policy`` (``policies.Policy``) in MuJoCo C for ``steps`` control steps; returns stacked records (T, ...)
     with a world axis of 1 (T, 1, ...), the observations ``obs`` (T + 1, size) from the reset on, and ``fell``."""
-    sim = MujocoG1(policy.layout, mjcf=mjcf)
+    sim = MujocoG1(policy.layout, mjcf=mjcf, ground_clearance=policy.env_config().reset_ground_clearance)
     obs, rows, fell = [sim.observation()], [], False
     for _ in range(steps):
         a = policy(torch.as_tensor(obs[-1][None]))[0].numpy()
