@@ -6,6 +6,9 @@
 #   bash tools/gpu_session.sh bench            # device info, raw Newton vs env, kernels, GRF predictor -> $OUT/bench.json
 #   bash tools/gpu_session.sh check            # versions + the CUDA tests (those that need no CPU Warp kernels)
 #   bash tools/gpu_session.sh train SECONDS    # one resumable D1 training piece -> $OUT (light checkpoint every SNAPSHOT_S)
+#     D2: PRESET=g1-quiet RUN=/tmp/qw/d2 TRAIN_ARGS="--init checkpoints/g1-flat/checkpoint.pt --grf-predictor c1_imu"
+#     (the env's reset lift, reset_ground_clearance, has not run on CUDA yet: `check` first, or
+#     --set env.reset_ground_clearance=0 as the D1 pieces from iteration 482 ran)
 #   bash tools/gpu_session.sh train-suite SECONDS  # a piece, then the suite on its checkpoint (GPU) -> $OUT/suite
 #   bash tools/gpu_session.sh dr               # DR + gait clock CUDA tests; the env with DR on vs off vs raw Newton
 #   bash tools/gpu_session.sh sweep            # raw vs env at 4,096 worlds under several solver settings
