@@ -9,6 +9,8 @@
 #     D2: PRESET=g1-quiet RUN=/tmp/qw/d2 TRAIN_ARGS="--init checkpoints/g1-flat/checkpoint.pt --grf-predictor c1_imu"
 #     (the env's reset lift, reset_ground_clearance, has not run on CUDA yet: `check` first, or
 #     --set env.reset_ground_clearance=0 as the D1 pieces from iteration 482 ran)
+#   RUNS="d2:g1-quiet:--grf-predictor c1_imu;d1c:g1-d1-continued:" bash tools/gpu_session.sh multi SECONDS
+#                                              # several resumable training pieces at once -> $OUT/checkpoint_NAME.pt
 #   bash tools/gpu_session.sh train-suite SECONDS  # a piece, then the suite on its checkpoint (GPU) -> $OUT/suite
 #   bash tools/gpu_session.sh dr               # DR + gait clock CUDA tests; the env with DR on vs off vs raw Newton
 #   bash tools/gpu_session.sh sweep            # raw vs env at 4,096 worlds under several solver settings
@@ -186,6 +188,44 @@ case "$mode" in
       python -c "import json; [print('dr=$on', r) for r in json.load(open('$OUT/bench_dr_$on.json'))['results']]" \
         || tail -5 "$OUT/bench_dr_$on.log"
     done
+    ;;
+  multi)
+    # several training pieces at once on the one GPU (D2, its alpha sweep and the controls: the same warm start, seed
+    # and iterations), each resumable in /tmp/qw/NAME; RUNS="NAME:PRESET:ARGS;..." (ARGS beside COMMON), NENV worlds
+    # each. $OUT gets checkpoint_NAME.pt (light, resumable from .gpu/multi/NAME/checkpoint.pt on a fresh machine)
+    # every SNAPSHOT_S seconds and logs.tar at the end: at most 8 files come back, so at most 7 runs
+    secs=${2:-480}
+    common=${COMMON:-"--init checkpoints/g1-flat/checkpoint.pt --seed 1 --no-grf-compile --set env.reset_ground_clearance=0"}
+    IFS=';' read -r -a runs <<< "${RUNS:?RUNS=NAME:PRESET:ARGS;...}"
+    names=(); pids=()
+    for spec in "${runs[@]}"; do
+      IFS=':' read -r name preset args <<< "$spec"
+      names+=("$name")
+      mkdir -p "/tmp/qw/$name"
+      if [ ! -f "/tmp/qw/$name/checkpoint.pt" ] && [ -f ".gpu/multi/$name/checkpoint.pt" ]; then cp ".gpu/multi/$name/checkpoint.pt" "/tmp/qw/$name/"; fi
+      OMP_NUM_THREADS=2 PYTHONUNBUFFERED=1 python -m quietwalk_warp.cli train --preset "$preset" --num-envs "$NENV" --device "${DEVICE:-cuda:0}" \
+        --run-dir "/tmp/qw/$name" --resume --time-budget "$secs" --no-progress $common $args > "/tmp/qw/$name.log" 2>&1 &
+      pids+=($!)
+    done
+    snap_all() {
+      for name in "${names[@]}"; do
+        [ -f "/tmp/qw/$name/checkpoint.pt" ] && RUN="/tmp/qw/$name" OUTC="$OUT/checkpoint_$name.pt" python - <<'PY' > /dev/null 2>&1
+import os, torch
+from quietwalk_warp.rl.train import compact_checkpoint, read_checkpoint
+ck = compact_checkpoint(read_checkpoint(os.environ["RUN"] + "/checkpoint.pt"))
+torch.save(ck, os.environ["OUTC"] + ".part")
+os.replace(os.environ["OUTC"] + ".part", os.environ["OUTC"])
+PY
+      done
+      (cd /tmp/qw && tar cf "$OUT/logs.tar.part" "${names[@]/%/.log}" && mv "$OUT/logs.tar.part" "$OUT/logs.tar")
+    }
+    ( while sleep "${SNAPSHOT_S:-90}"; do snap_all; done ) &
+    snapshots=$!
+    ( sleep 150; nvidia-smi --query-gpu=memory.used,utilization.gpu --format=csv,noheader 2>/dev/null ) &
+    wait "${pids[@]}"
+    kill "$snapshots" 2>/dev/null; wait "$snapshots" 2>/dev/null
+    snap_all
+    for name in "${names[@]}"; do echo "== $name"; grep -v "^Module\|Could not find git\|linesearch\|warn_overflow" "/tmp/qw/$name.log" | tail -4; done
     ;;
   train)
     secs=${2:-480}
