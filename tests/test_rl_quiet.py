@@ -19,6 +19,8 @@ def test_controls_share_d2s_curriculum_but_for_the_named_change():
     d2, oracle = preset_g1_quiet(8, "cpu"), preset_g1_quiet_oracle(8, "cpu")
     cont, cv = preset_g1_d1_continued(8, "cpu"), preset_g1_contact_velocity(8, "cpu")
     assert _stages(d2) == _stages(oracle) == _stages(cont) == _stages(cv)
+    # a fixed schedule: every run enters each stage at the same iteration (a tracking gate would let them drift apart)
+    assert [s.min_tracking for s in d2.curriculum] == [None] * len(d2.curriculum)
     assert {c.max_iterations for c in (d2, oracle, cont, cv)} == {d2.max_iterations}
     alphas = lambda c: [s.impact_alpha for s in c.curriculum]  # noqa: E731
     assert alphas(d2) == alphas(oracle) and max(alphas(d2)) > 0
@@ -169,7 +171,7 @@ def test_warm_start_copies_the_networks_but_not_the_iteration(tmp_path):
     assert c.init_source["path"].endswith("checkpoint.pt")  # the warm start's source survives resume
 
 
-def test_the_quiet_curriculum_waits_for_tracking_before_each_later_stage():
+def test_the_quiet_curriculum_opens_its_stages_on_schedule_whatever_the_tracking():
     from types import SimpleNamespace
 
     from quietwalk_warp.rl.curriculum import Curriculum
@@ -181,10 +183,10 @@ def test_the_quiet_curriculum_waits_for_tracking_before_each_later_stage():
     cur = Curriculum(preset_g1_quiet(8, "cpu").curriculum)
     assert cur.update(0, env, 0.0) and cur.stage_name == "quiet-1" and footwear == [("barefoot",)]
     assert float(env.impact_alpha[0]) == pytest.approx(0.2 * D2_ALPHA)
-    assert not cur.update(150, env, 0.5) and cur.stage_name == "quiet-1"  # tracking below the gate: alpha held
-    assert cur.update(150, env, 0.8) and cur.stage_name == "quiet-2"
+    assert not cur.update(99, env, 0.9) and cur.stage_name == "quiet-1"  # not before its iteration
+    assert cur.update(100, env, 0.3) and cur.stage_name == "quiet-2"  # low tracking does not hold it back
     assert env.cfg.rewards.impact_alpha == pytest.approx(0.5 * D2_ALPHA)
-    assert cur.update(400, env, 0.8) and cur.stage_name == "all-footwear"  # both late stages at once, in order
+    assert cur.update(400, env, 0.3) and cur.stage_name == "all-footwear"  # both late stages at once, in order
     assert [(e["stage"], e["iteration"]) for e in cur.entered][-2:] == [("shoes", 400), ("all-footwear", 400)]
     assert footwear[-2:] == [("barefoot", "skate_shoe", "sneaker"), ("barefoot", "skate_shoe", "sneaker", "high_heel")]
     assert float(env.impact_alpha[1]) == pytest.approx(D2_ALPHA) and weights == {}

@@ -198,10 +198,14 @@ def quiet_stages(*, alpha: float = 0.0, contact_velocity: float = 0.0) -> list[C
     """The quiet curriculum that D2 and its controls share (paper Sec. III-C), from a warm start on D1: the penalty
     raised in three stages while tracking holds, barefoot first, then skate shoes and sneakers, then every footwear
     sampled jointly. ``alpha`` is the impact term's final weight (0: no impact term), ``contact_velocity`` the
-    contact-velocity term's (0: none); the stages are the same for both, scaled 0.2, 0.5, 1."""
+    contact-velocity term's (0: none); the stages are the same for both, scaled 0.2, 0.5, 1.
+
+    The stages open on a fixed schedule, not at a tracking gate: a gate lets each run enter a stage at its own
+    iteration (a penalised run later than its control), which confounds the comparison, and at D1's widest commands
+    with footwear no run reaches ``GATE_TRACKING`` (D1 itself ends at 0.73): gated, every run stayed in quiet-1."""
     def stage(name, it, frac, footwear=None):  # noqa: ANN001
         weights = {"contact_velocity": frac * contact_velocity} if contact_velocity else {}
-        return CurriculumStage(name, it, min_tracking=None if it == 0 else GATE_TRACKING, impact_alpha=frac * alpha,
+        return CurriculumStage(name, it, min_tracking=None, impact_alpha=frac * alpha,
                                footwear=footwear, reward_weights=weights)  # fmt: skip
 
     return [
