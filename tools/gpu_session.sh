@@ -202,7 +202,11 @@ case "$mode" in
       IFS=':' read -r name preset args <<< "$spec"
       names+=("$name")
       mkdir -p "/tmp/qw/$name"
-      if [ ! -f "/tmp/qw/$name/checkpoint.pt" ] && [ -f ".gpu/multi/$name/checkpoint.pt" ]; then cp ".gpu/multi/$name/checkpoint.pt" "/tmp/qw/$name/"; fi
+      # a fresh machine: the run's light checkpoint from a call of its own (the six of 7.6 MB and p3 do not fit one
+      # call's 64 MiB): `mkdir -p /tmp/multi && cp -r .gpu/multi/* /tmp/multi/` with carry [".gpu/multi"]
+      for carried in .gpu/multi /tmp/multi; do
+        if [ ! -f "/tmp/qw/$name/checkpoint.pt" ] && [ -f "$carried/$name/checkpoint.pt" ]; then cp "$carried/$name/checkpoint.pt" "/tmp/qw/$name/"; fi
+      done
       OMP_NUM_THREADS=2 PYTHONUNBUFFERED=1 python -m quietwalk_warp.cli train --preset "$preset" --num-envs "$NENV" --device "${DEVICE:-cuda:0}" \
         --run-dir "/tmp/qw/$name" --resume --time-budget "$secs" --no-progress $common $args > "/tmp/qw/$name.log" 2>&1 &
       pids+=($!)
