@@ -90,6 +90,17 @@ def test_pick_command_prints_the_pick_and_draws_the_tradeoff(tmp_path, capsys):
     assert (tmp_path / "tradeoff.png").stat().st_size > 1000
     assert main(["d2", "pick", str(path), "--d1", "d1", "--sweep", "d2_a1e-5"]) == 2
     assert "NAME=ALPHA" in capsys.readouterr().err
+    # the controls drawn beside the sweep; a control the evaluation lacks is named in a one-line error
+    result = _sweep()
+    result["policies"]["cv"] = _policy(2.0, 0.03)
+    path.write_text(json.dumps(result))
+    assert main(["d2", "pick", str(path), "--d1", "d1", "--sweep", *sweep, "--controls", "cv", "--figure",
+                 str(tmp_path / "with_controls")]) == 0  # fmt: skip
+    assert (tmp_path / "with_controls.png").stat().st_size > 1000 and (tmp_path / "with_controls.svg").exists()
+    capsys.readouterr()
+    assert main(["d2", "pick", str(path), "--d1", "d1", "--sweep", *sweep, "--controls", "d3", "--figure",
+                 str(tmp_path / "bad")]) == 2  # fmt: skip
+    assert "no policy 'd3'" in capsys.readouterr().err
 
 
 def _rows(pred, true, start=100):

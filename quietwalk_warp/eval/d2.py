@@ -273,8 +273,10 @@ def _run_pick(args) -> int:
     if args.figure:
         from .figures import alpha_tradeoff
 
+        excluded = tuple(n for n, c in pick["candidates"].items() if not c["eligible"])
         pick["figure"] = [str(p) for p in alpha_tradeoff(result, {args.d1: 0.0, **alphas}, args.figure,
-                                                          footwear=footwear or "barefoot")]  # fmt: skip
+                                                          footwear=footwear or "barefoot", controls=tuple(args.controls),
+                                                          excluded=excluded)]  # fmt: skip
     _emit(pick, args.json, sweep_markdown(pick) + f"\nD2: {pick['picked'] or 'none eligible'}")
     return 0
 
@@ -320,6 +322,8 @@ def register(sub) -> None:
     q.add_argument("--footwear", default="barefoot", help="cells judged ('all': every cell)")
     q.add_argument("--max-tracking-ratio", type=float, default=MAX_TRACKING_RATIO)
     q.add_argument("--figure", default=None, help="write the trade-off figure here (.png + .svg)")
+    q.add_argument("--controls", nargs="*", default=[], metavar="NAME",
+                   help="controls drawn apart in the figure (e.g. d1c oracle cv)")
     q.add_argument("--json", default=None, help="write the pick here ('-': to stdout, the table to stderr)")
     q.set_defaults(func=_run_pick)
     c = add_parser(d2, "critic", help="critic exploitation: predicted vs true impact in training, closed-loop RMSE")

@@ -159,22 +159,31 @@ TRADEOFF_KEYS = {"mnl_dba": "MNL [dBA]", "pnl_dba": "PNL [dBA]", "landing_force_
 """Quietness measures of the trade-off plot (y axes), plotted where the results hold them."""
 
 
-def alpha_tradeoff(result: dict, alphas: dict[str, float], path: str | Path, *,
-                   footwear: str = "barefoot") -> list[Path]:  # fmt: skip
+def _floor_means(result: dict, name: str, footwear: str) -> tuple[float, dict[str, float]]:
+    """(velocity error [m/s], {TRADEOFF_KEYS key: value}) of one policy, means over the floors at ``footwear``."""
+    if name not in result["policies"]:
+        raise ValueError(f"alpha trade-off: no policy {name!r} in the results")
+    st = result["policies"][name]["cells"]
+    cells = [c for c in st if c.startswith(footwear + "/")]
+    if not cells:
+        raise ValueError(f"alpha trade-off: policy {name!r} has no {footwear}/... cell")
+    mean = lambda k: float(np.nanmean([_cell(st, c, k)[0] for c in cells]))  # noqa: E731
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # an all-NaN mean: a measure the result lacks
+        return mean("mean_velocity_error_m_s"), {k: mean(k) for k in TRADEOFF_KEYS}
+
+
+def alpha_tradeoff(result: dict, alphas: dict[str, float], path: str | Path, *, footwear: str = "barefoot",
+                   controls: tuple[str, ...] = (), excluded: tuple[str, ...] = ()) -> list[Path]:  # fmt: skip
     """The alpha sweep: noise (MNL, PNL [dBA]) and impact (landing force, peak GRF [N]) against the velocity
     tracking error [m/s], one panel each, one point per policy (means over the floors at ``footwear``), joined in
-    order of alpha and labelled with it. ``result`` is ``protocols.evaluate``'s or :func:`merge_results`' dict."""
+    order of alpha and labelled with it. ``controls`` (policy names: D1-continued, the oracle, the contact-velocity
+    baseline) are drawn apart as labelled squares, so D2 is seen against them; ``excluded`` sweep points (those the
+    pick rule rejects, e.g. a quiet shuffle) are drawn hollow. ``result`` is ``protocols.evaluate``'s or
+    :func:`merge_results`' dict."""
     plt = _plt()
-    pts = []
-    for name, a in sorted(alphas.items(), key=lambda kv: kv[1]):
-        st = result["policies"][name]["cells"]
-        cells = [c for c in st if c.startswith(footwear + "/")]
-        if not cells:
-            raise ValueError(f"alpha trade-off: policy {name!r} has no {footwear}/... cell")
-        mean = lambda k: float(np.nanmean([_cell(st, c, k)[0] for c in cells]))  # noqa: E731
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", RuntimeWarning)  # an all-NaN mean: a measure the result lacks
-            pts.append((name, a, mean("mean_velocity_error_m_s"), {k: mean(k) for k in TRADEOFF_KEYS}))
+    pts = [(name, a, *_floor_means(result, name, footwear)) for name, a in sorted(alphas.items(), key=lambda kv: kv[1])]
+    ctl = [(name, *_floor_means(result, name, footwear)) for name in controls if name not in alphas]
     keys = [k for k in TRADEOFF_KEYS if any(np.isfinite(p[3][k]) for p in pts)]
     if not keys:
         raise ValueError("alpha trade-off: the results hold none of " + ", ".join(TRADEOFF_KEYS))
@@ -185,16 +194,22 @@ def alpha_tradeoff(result: dict, alphas: dict[str, float], path: str | Path, *,
         ax.set_visible(False)
     for ax, key in zip(axes.flat, keys):
         xs, ys = [p[2] for p in pts], [p[3][key] for p in pts]
-        ax.plot(xs, ys, "-o", color="tab:blue", ms=6)
-        for j, (name, a, x, m) in enumerate(pts):  # stacked labels: equal points stay readable
-            ax.annotate(f"α={a:g} ({name})", (x, m[key]), textcoords="offset points", xytext=(6, 4 + 11 * j),
-                        fontsize=8)  # fmt: skip
+        ax.plot(xs, ys, "-", color="tab:blue")
+        for name, a, x, m in pts:
+            out = name in excluded
+            ax.plot(x, m[key], "o", ms=7, color="tab:blue", mfc="white" if out else "tab:blue")
+            ax.annotate(f"α={a:g} ({name}{', out' if out else ''})", (x, m[key]), textcoords="offset points",
+                        xytext=(6, 4), fontsize=8)  # fmt: skip
+        for j, (name, x, m) in enumerate(ctl):
+            ax.plot(x, m[key], "s", ms=7, color=f"C{(j + 1) % 10}")
+            ax.annotate(name, (x, m[key]), textcoords="offset points", xytext=(6, -10), fontsize=8, color=f"C{(j + 1) % 10}")
         ax.set_xlabel("velocity tracking error [m/s]")
         ax.set_ylabel(TRADEOFF_KEYS[key])
         ax.margins(x=0.25, y=0.2)
         ax.grid(alpha=0.3)
-    fig.suptitle(f"Quietness vs tracking over the α sweep ({footwear.replace('_', ' ')}, mean over floors; lower "
-                 "left is better)", fontsize=10)  # fmt: skip
+    what = "the α sweep" + (" and the controls (squares)" if ctl else "") + (", hollow: ruled out" if excluded else "")
+    fig.suptitle(f"Quietness vs tracking over {what} ({footwear.replace('_', ' ')}, mean over floors; lower left is "
+                 "better)", fontsize=10)  # fmt: skip
     return _save(fig, Path(path))
 
 
