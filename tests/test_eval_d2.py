@@ -10,7 +10,7 @@ from quietwalk_warp.eval.d2 import (MAX_RMSE_RATIO, closed_loop_check, critic_ex
 
 FLOORS = ("concrete", "carpet", "wood", "yoga_mat")
 WALK = {"touchdowns_per_foot_per_s": 1.3, "swing_duration_s": 0.35, "swing_clearance_m": 0.08, "duty_factor": 0.6,
-        "foot_slip_m_per_step": 0.01, "torso_tilt_rms_rad": 0.03, "peak_grf_bw": 1.3}  # fmt: skip
+        "foot_slip_m_per_step": 0.01, "torso_tilt_rms_rad": 0.03, "peak_grf_bw": 1.3, "tap_share": 0.0}  # fmt: skip
 SHUFFLE = {"touchdowns_per_foot_per_s": 7.7, "swing_duration_s": 0.062, "swing_clearance_m": 0.02}
 
 

@@ -65,6 +65,25 @@ def test_a_shuffle_fails_and_a_walk_passes():
     assert not verdict["checks"]["touchdowns_per_foot_per_s"] and not verdict["checks"]["swing_clearance_m"]
 
 
+def test_a_walk_with_swing_taps_fails_on_taps():
+    """Round 1 of D2: each swing foot touched the floor for a step or two after toe-off. The walk's own steps are
+    no taps; one 20 ms touch in every swing makes a third of the stances taps."""
+    contact, z = _walk()
+    assert gait.tap_share(contact, DT)[0] == 0.0
+    tapped = contact.copy()
+    for f in range(2):
+        for a, b in gait._runs(~contact[:, 0, f]):
+            tapped[a + 3, 0, f] = True  # one control step on the floor early in every swing
+    share = gait.tap_share(tapped, DT)[0]
+    assert 0.3 < share < 0.6
+    g = np.tile([0.0, 0.0, -1.0], (contact.shape[0], 1, 1))
+    force = np.where(tapped, 420.0, 0.0)
+    verdict = gait.judge_gait(gait.summarize(gait.gait_metrics(tapped, z, np.zeros_like(z), force, force, g, DT, 350.0)),
+                              standing=False)  # fmt: skip
+    assert not verdict["pass"] and not verdict["checks"]["tap_share"]
+    assert np.isnan(gait.tap_share(np.ones((20, 1, 2), bool), DT)).all()  # no complete stance: not measured
+
+
 def test_standing_judge():
     still = np.ones((100, 1, 2), bool)
     m = gait.summarize({"touchdowns_per_foot_per_s": gait.touchdowns_per_foot_per_s(still, DT)})

@@ -22,10 +22,16 @@ GAIT_RANGES: dict[str, tuple[float, float]] = {
     "foot_slip_m_per_step": (0.0, 0.05),
     "torso_tilt_rms_rad": (0.0, 0.1),
     "peak_grf_bw": (1.0, 1.6),
+    "tap_share": (0.0, 0.1),
 }
 """(low, high) per metric for a moving command. ``peak_grf_bw``: the median over steps of the peak of the step-mean
 vertical force (the 50 Hz signal a force insole reports) in body weights; the 500 Hz maximum is reported beside it
-(``peak_grf_max_bw``) but not judged, its contact transient being what D2 lowers."""
+(``peak_grf_max_bw``) but not judged, its contact transient being what D2 lowers. ``tap_share``: the share of
+stances shorter than ``TAP_MAX_S``, the brief touches of a swing foot a policy can use to unload the stance foot
+under an impact penalty (round 1 of D2 did: 1.6-2.3 touchdowns per foot per second)."""
+
+TAP_MAX_S = 0.1
+"""[s] a stance shorter than this is a tap, not a step (a G1 walk's stances last 0.4-0.5 s)."""
 
 STANDING_MAX_TOUCHDOWNS = 0.1
 """[touchdowns per foot per second] at most, under a zero command (no stepping in place)."""
@@ -88,6 +94,17 @@ def peak_grf_per_step(contact: np.ndarray, force: np.ndarray, dt: float, body_we
     return out
 
 
+def tap_share(contact: np.ndarray, dt: float) -> np.ndarray:
+    """(W,) the share of complete stances (both feet pooled) shorter than ``TAP_MAX_S``; NaN without a stance."""
+    c = contact.astype(bool)
+    out = np.full(c.shape[1], np.nan)
+    for i in range(c.shape[1]):
+        durations = [(b - a) * dt for f in range(2) for a, b in _runs(c[:, i, f])]
+        if durations:
+            out[i] = float(np.mean(np.asarray(durations) < TAP_MAX_S - 1e-9))
+    return out
+
+
 def duty_factor(contact: np.ndarray) -> np.ndarray:
     """(W,) share of time a foot is on the ground (both feet pooled)."""
     return contact.astype(bool).mean(axis=(0, 2))
@@ -123,6 +140,7 @@ def gait_metrics(contact, sole_z, sole_speed_xy, grf_mean, grf_max, projected_gr
         "torso_tilt_rms_rad": np.sqrt(pitch**2 + roll**2),
         "peak_grf_bw": peak_grf_per_step(contact, grf_mean, dt, bw),
         "peak_grf_max_bw": peak_grf_per_step(contact, grf_max, dt, bw),
+        "tap_share": tap_share(contact, dt),
     }
 
 

@@ -38,7 +38,7 @@ def play(path, *, num_envs: int = 64, device: str = "cpu", seconds: float = 20.0
         "touchdown_speed_mean_m_s": mean("touchdown_speed_m_s"), "touchdowns": int(run.worlds["touchdowns"].sum()),
         "gait": {k: s[k]["mean"] for k in ("touchdowns_per_foot_per_s", "swing_duration_s", "swing_clearance_m",
                                            "duty_factor", "double_support_share", "foot_slip_m_per_step", "peak_grf_bw",
-                                           "torso_pitch_rms_rad", "torso_roll_rms_rad")},
+                                           "torso_pitch_rms_rad", "torso_roll_rms_rad", "tap_share")},
     }  # fmt: skip
     if record:
         atomic_savez(record, **run.arrays)
