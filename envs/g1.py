@@ -44,8 +44,8 @@ class G1Env(EnvViews, EpisodeLog, VecEnv):
         base_pos (N, 3) [m]; base_quat (N, 4) xyzw; base_lin_vel, base_ang_vel (N, 3) [m/s, rad/s] pelvis frame;
         projected_gravity (N, 3) unit gravity in the pelvis frame; commands (N, 3) (vx, vy [m/s], wz [rad/s]);
         grf, grf_max, grf_mean (N, 2) [N] per-foot vertical GRF (last substep, max and mean over substeps);
-        grf_substeps, sole_z_substeps (N, decimation, 2) [N, m] every substep's per-foot vertical GRF and sole-centre
-        height at the substep's end, with ``cfg.record_substeps`` (else None);
+        grf_substeps, sole_z_substeps (N, decimation, 2) [N, m] every substep's per-foot vertical GRF and the foot's
+        lowest-point height (its lowest sphere bottom) at the substep's end, with ``cfg.record_substeps`` (else None);
         contact (N, 2) bool; sole_pos, sole_vel (N, 2, 3) [m, m/s] world; torque (N, 29) [N m] (last substep),
         torque_mean (N, 29) [N m] mean over the step's substeps; imu_acc (N, 3) [m/s^2] pelvis accelerometer
         (specific force, pelvis frame, mean over the step);

@@ -75,7 +75,8 @@ class G1Sim:
         impact_alpha (N,) [1/N^2] and impact_reward_gt (N,) = -alpha (f_L^2 + f_R^2) from grf_max, both written in the
         captured step (the env's impact reward on ground truth costs no launch of its own);
         grf_substeps, sole_z_substeps (N, decimation, 2) [N, m]: with ``cfg.record_substeps``, each substep's per-foot
-        vertical force (what grf_max/grf_mean fold) and sole-centre height at the substep's end; else None.
+        vertical force (what grf_max/grf_mean fold) and the foot's lowest-point height (min over its spheres,
+        ``foot_spheres`` (N, 2, K) vec4 centre + radius in the foot frame) at the substep's end; else None.
 
     Footwear and surfaces (host side, per world): ``footwear``/``surface`` (N,) names, ``sole_drop`` (N,) [m],
     ``world_mass`` (N,) [kg], ``foot_shapes`` (N, 2, K) shape indices, ``foot_collision``, ``spheres_per_foot`` K,
@@ -172,9 +173,11 @@ class G1Sim:
             self.impact_reward_gt = wp.zeros(n, dtype=float)  # -alpha (f_L^2 + f_R^2) from grf_max, in the graph
             self.grf_mean = wp.zeros((n, 2), dtype=float)
             self.grf_substeps = self.sole_z_substeps = None
+            self.foot_spheres = None
             if cfg.record_substeps:
                 self.grf_substeps = wp.zeros((n, cfg.decimation, 2), dtype=float)
                 self.sole_z_substeps = wp.zeros((n, cfg.decimation, 2), dtype=float)
+                self.foot_spheres = wp.array(self._foot_sphere_table(), dtype=wp.vec4)
             self.sole_point = wp.array(np.tile(np.asarray(g1_model.SOLE_CENTER, np.float32), (n, 2, 1)), dtype=wp.vec3)
             self.sole_pos = wp.zeros((n, 2), dtype=wp.vec3)
             self.sole_vel = wp.zeros((n, 2), dtype=wp.vec3)
@@ -194,6 +197,12 @@ class G1Sim:
         if self.foot_collision == "spheres" or set(self.surface) != {"flat"} or cfg.terrain is not None:
             self.write_surfaces(worlds, notify=False)
             self.notify()
+
+    def _foot_sphere_table(self) -> np.ndarray:
+        """(N, 2, K, 4) float32: each foot sphere's centre in its foot frame [m] and radius [m], from the model's
+        shapes (what the substep recording takes the foot's lowest point from)."""
+        xform, scale = self.model.shape_transform.numpy(), self.model.shape_scale.numpy()
+        return np.concatenate([xform[self.foot_shapes, :3], scale[self.foot_shapes, :1]], axis=-1).astype(np.float32)
 
     def _check_foot_shapes(self) -> None:
         body = self.model.shape_body.numpy()[self.foot_shapes]
@@ -247,6 +256,8 @@ class G1Sim:
         m.body_inv_mass.assign(inv_mass)
         m.body_inv_inertia.assign(inv_inertia)
         self.sole_point.assign(sole_point)
+        if self.foot_spheres is not None:
+            self.foot_spheres.assign(self._foot_sphere_table())
         self.world_mass = mass.reshape(self.cfg.num_envs, -1).sum(1)
         self.write_surfaces(worlds, notify=False)
         if notify:
@@ -385,7 +396,7 @@ class G1Sim:
 
     def _record_substep(self, k: int, *, total_force=None, foot_fz=None) -> None:
         """With ``record_substeps``: substep ``k``'s per-foot force (before ``_accumulate_grf`` zeroes ``foot_fz``)
-        and sole heights at its end into slot k of grf_substeps / sole_z_substeps. Newton mode reads ``body_q`` (the
+        and the feet's lowest-point heights at its end into slot k of grf_substeps / sole_z_substeps. Newton mode reads ``body_q`` (the
         step pulled it); MuJoCo mode recomputes MuJoCo's body frames from the stepped qpos (``mujoco_warp.kinematics``:
         after a step they still hold the substep's start, and the next step recomputes them anyway)."""
         if self.grf_substeps is None:
@@ -394,10 +405,10 @@ class G1Sim:
         if total_force is None:
             d = self.solver.mjw_data
             mujoco_warp.kinematics(self.solver.mjw_model, d)
-            launch_record_sole_z_mujoco(d.xpos, d.xmat, self.mj_foot_body, self.sole_point, k, self.sole_z_substeps)
+            launch_record_sole_z_mujoco(d.xpos, d.xmat, self.mj_foot_body, self.foot_spheres, k, self.sole_z_substeps)
         else:
-            launch_record_sole_z_newton(self.state_0.body_q, self.foot_body_wp, self.bodies_per_world, self.sole_point,
-                                        k, self.sole_z_substeps)  # fmt: skip
+            launch_record_sole_z_newton(self.state_0.body_q, self.foot_body_wp, self.bodies_per_world,
+                                        self.foot_spheres, k, self.sole_z_substeps)  # fmt: skip
 
     def _accumulate_grf(self, k: int, *, total_force=None, foot_fz=None) -> None:
         """Fold substep ``k``'s per-foot forces (the sensor's ``total_force`` or ``foot_fz``) into grf_last/max/mean:

@@ -1,5 +1,10 @@
-"""Per-substep recording of the feet's vertical force and sole height (``G1EnvConfig.record_substeps``): the
+"""Per-substep recording of the feet's vertical force and lowest-point height (``G1EnvConfig.record_substeps``): the
 physics-rate (500 Hz) traces the noise measure's touchdown windows are cut from (``acoustics.windows``).
+
+The height is the foot's lowest point, min over its collision spheres of (centre z - radius): the point that strikes
+the floor, so the touchdown speed read off it is the striking point's. The sole centre's speed is not: a foot that
+lands tilted, swinging its toe or heel into the floor, can hold the centre still while the edge hits at full speed
+(the contact-velocity control of D2 learned exactly that: 1,000 N landings at a sole-centre speed of 0.015 m/s).
 
 Both kernels write slot ``substep`` of (worlds, substeps, 2) buffers, one thread per (world, foot), and read only what
 the substep loop has already computed: the substep's per-foot force (the contact sensor's ``total_force`` or
@@ -29,19 +34,31 @@ def record_grf_kernel(
     grf_substeps[w, substep, f] = wp.max(fz, 0.0)
 
 
+@wp.func
+def lowest_point_z(p: wp.vec3, R: wp.mat33, spheres: wp.array3d[wp.vec4], w: int, f: int) -> float:
+    """min over foot f's spheres (centre xyz, radius in the foot frame) of the world height of its bottom [m]."""
+    low = float(1.0e9)
+    for k in range(spheres.shape[2]):
+        s = spheres[w, f, k]
+        c = p + R * wp.vec3(s[0], s[1], s[2])
+        low = wp.min(low, c[2] - s[3])
+    return low
+
+
 @wp.kernel
 def record_sole_z_newton_kernel(
     body_q: wp.array[wp.transform],
     foot_body: wp.array[int],
     bodies_per_world: int,
-    sole_point: wp.array2d[wp.vec3],
+    foot_spheres: wp.array3d[wp.vec4],
     substep: int,
     sole_z_substeps: wp.array3d[float],
 ):
-    """Sole-centre height [m] (world z) from Newton's body poses (``sole_point`` in the foot link frame)."""
+    """The foot's lowest-point height [m] (world z) from Newton's body poses."""
     w, f = wp.tid()
     X = body_q[w * bodies_per_world + foot_body[f]]
-    sole_z_substeps[w, substep, f] = wp.transform_point(X, sole_point[w, f])[2]
+    R = wp.quat_to_matrix(wp.transform_get_rotation(X))
+    sole_z_substeps[w, substep, f] = lowest_point_z(wp.transform_get_translation(X), R, foot_spheres, w, f)
 
 
 @wp.kernel
@@ -49,14 +66,14 @@ def record_sole_z_mujoco_kernel(
     xpos: wp.array2d[wp.vec3],
     xmat: wp.array2d[wp.mat33],
     mj_foot_body: wp.array[int],
-    sole_point: wp.array2d[wp.vec3],
+    foot_spheres: wp.array3d[wp.vec4],
     substep: int,
     sole_z_substeps: wp.array3d[float],
 ):
-    """Sole-centre height [m] from MuJoCo Warp's body frames (the same frames as Newton's bodies)."""
+    """The foot's lowest-point height [m] from MuJoCo Warp's body frames (the same frames as Newton's bodies)."""
     w, f = wp.tid()
     b = mj_foot_body[f]
-    sole_z_substeps[w, substep, f] = (xpos[w, b] + xmat[w, b] * sole_point[w, f])[2]
+    sole_z_substeps[w, substep, f] = lowest_point_z(xpos[w, b], xmat[w, b], foot_spheres, w, f)
 
 
 def launch_record_grf(total_force, foot_fz, substep: int, grf_substeps) -> None:
@@ -68,16 +85,18 @@ def launch_record_grf(total_force, foot_fz, substep: int, grf_substeps) -> None:
               outputs=[grf_substeps], device=grf_substeps.device)  # fmt: skip
 
 
-def launch_record_sole_z_newton(body_q, foot_body, bodies_per_world: int, sole_point, substep: int,
+def launch_record_sole_z_newton(body_q, foot_body, bodies_per_world: int, foot_spheres, substep: int,
                                 sole_z_substeps) -> None:  # fmt: skip
-    """Sole heights (worlds, 2) of Newton's ``body_q`` into slot ``substep`` of ``sole_z_substeps`` [m]."""
+    """Lowest-point heights (worlds, 2) of Newton's ``body_q`` into slot ``substep`` of ``sole_z_substeps`` [m];
+    ``foot_spheres`` (worlds, 2, K) vec4: each foot sphere's centre [m] in the foot frame and radius [m]."""
     wp.launch(record_sole_z_newton_kernel, dim=(sole_z_substeps.shape[0], 2),
-              inputs=[body_q, foot_body, int(bodies_per_world), sole_point, int(substep)], outputs=[sole_z_substeps],
+              inputs=[body_q, foot_body, int(bodies_per_world), foot_spheres, int(substep)], outputs=[sole_z_substeps],
               device=sole_z_substeps.device)  # fmt: skip
 
 
-def launch_record_sole_z_mujoco(xpos, xmat, mj_foot_body, sole_point, substep: int, sole_z_substeps) -> None:
-    """Sole heights (worlds, 2) of MuJoCo Warp's ``xpos``/``xmat`` (worlds, nbody) into slot ``substep`` [m]."""
+def launch_record_sole_z_mujoco(xpos, xmat, mj_foot_body, foot_spheres, substep: int, sole_z_substeps) -> None:
+    """Lowest-point heights (worlds, 2) of MuJoCo Warp's ``xpos``/``xmat`` (worlds, nbody) into slot ``substep`` [m]
+    (``foot_spheres`` as for :func:`launch_record_sole_z_newton`)."""
     wp.launch(record_sole_z_mujoco_kernel, dim=(sole_z_substeps.shape[0], 2),
-              inputs=[xpos, xmat, mj_foot_body, sole_point, int(substep)], outputs=[sole_z_substeps],
+              inputs=[xpos, xmat, mj_foot_body, foot_spheres, int(substep)], outputs=[sole_z_substeps],
               device=sole_z_substeps.device)  # fmt: skip

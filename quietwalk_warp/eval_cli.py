@@ -76,7 +76,8 @@ def run_eval(args) -> int:
     config.update(policies={p.name: str(p.path) for p in pols}, tiny=bool(args.tiny), grf_model=args.grf_model)
     paths = {k: str(v) for k, v in write_tables(result, out, config).items()}
     if args.protocol == "paper":
-        paths["fig6"] = str(figures.noise_by_floor(result, out / "fig6_noise_by_floor")[0])
+        fw = figure_footwear(result)
+        paths["fig6"] = str(figures.noise_by_floor(result, out / "fig6_noise_by_floor", footwear=fw)[0])
         heat = args.heatmap_policy or pols[-1].name
         if heat not in result["policies"]:
             raise ValueError(f"--heatmap-policy: {heat!r} is none of {list(result['policies'])}")
@@ -85,13 +86,20 @@ def run_eval(args) -> int:
         two = dict(list(runs.items())[:2])
         paths["grf_overlay"] = str(figures.grf_overlay(two, out / "grf_overlay", cell=args.overlay_cell)[0])
         if len(alphas) >= 2:
-            paths["alpha_tradeoff"] = str(figures.alpha_tradeoff(result, alphas, out / "alpha_tradeoff")[0])
+            paths["alpha_tradeoff"] = str(figures.alpha_tradeoff(result, alphas, out / "alpha_tradeoff", footwear=fw)[0])
     summary = {"protocol": args.protocol, "outputs": paths,
                "wall_s": {n: p["wall_s"] for n, p in result["policies"].items()}}  # fmt: skip
     if args.protocol == "suite":
         summary["suite"] = {n: p["run"]["summary"] for n, p in result["policies"].items()}
     print(json.dumps(summary, indent=2))
     return 0
+
+
+def figure_footwear(result: dict) -> str:
+    """The footwear of the paper's per-floor figures: barefoot (the paper's), else the first footwear evaluated (a
+    shod-only evaluation drew empty figures and then stopped on the trade-off plot)."""
+    cells = [c for p in result["policies"].values() for c in p["cells"]]
+    return "barefoot" if any(c.startswith("barefoot/") for c in cells) else cells[0].split("/")[0]
 
 
 def _alphas(pols, given) -> dict[str, float]:

@@ -54,7 +54,8 @@ def test_touchdown_windows_match_the_envs_substep_forces(mode):
     grf_max, grf_mean, sole_end = (torch.stack(x).numpy() for x in (grf_max, grf_mean, sole_end))
     np.testing.assert_allclose(grf.max(-1), grf_max, rtol=1e-6, atol=1e-4)
     np.testing.assert_allclose(grf.mean(-1), grf_mean, rtol=1e-5, atol=1e-3)
-    np.testing.assert_allclose(sole_z[..., -1], sole_end, atol=1e-5)
+    # the recorded height is the foot's lowest point (its lowest sphere's bottom): a flat foot's is the sole plane's
+    np.testing.assert_allclose(sole_z[..., -1], sole_end, atol=2e-3)
     assert contact[:, 0].all() and not contact[0, 1].any()  # world 0 stands, world 1 starts in the air
     td = touchdown_windows(grf, sole_z, contact)
     k, w, f = td["td_index"].T

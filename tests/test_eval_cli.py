@@ -74,6 +74,15 @@ def test_eval_suite_judges_the_shipped_walk_by_its_gait(tmp_path, capsys):
     assert "moonwalk" in capsys.readouterr().err
 
 
+def test_the_figures_of_a_shod_only_evaluation_use_its_footwear():
+    from quietwalk_warp.eval_cli import figure_footwear
+
+    cells = lambda *names: {"cells": {n: {} for n in names}}  # noqa: E731
+    assert figure_footwear({"policies": {"a": cells("sneaker/wood", "barefoot/wood")}}) == "barefoot"
+    assert figure_footwear({"policies": {"a": cells("sneaker/wood", "sneaker/carpet"), "b": cells("sneaker/wood")}}) \
+        == "sneaker"
+
+
 def test_sim2sim_runs_a_second_and_matches_the_envs_first_observations():
     from quietwalk_warp.eval.cells import Cell, build_env
     from quietwalk_warp.eval.rollout import rollout

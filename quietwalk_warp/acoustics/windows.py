@@ -4,7 +4,8 @@ A rollout may carry, besides its control-rate arrays (docs/formats.md), for each
 
     td_index    (M, 3) int32   (control step k of the contact's rising edge, world, foot)
     td_grf      (M, W) float32 vertical GRF of that foot [N] at the substeps of steps k-1, k, k+1 (W = 3 S)
-    td_sole_z   (M, W) float32 sole-centre height [m] at the same substeps
+    td_sole_z   (M, W) float32 the foot's lowest-point height [m] at the same substeps (its lowest collision sphere's
+                bottom: the striking point, whose speed the touchdown's is)
 
 with S = dt / sim_dt substeps per control step (``meta.sim_dt``). Sample i is the end of substep i, at time
 (k - 2) dt + (i + 1) sim_dt. Only these windows are stored, not the whole 500 Hz trace.
