@@ -114,6 +114,7 @@ class G1Env(EnvViews, EpisodeLog, VecEnv):
         self.sole_z_substeps = None if s.sole_z_substeps is None else wp.to_torch(s.sole_z_substeps)
         self.sole_pos = wp.to_torch(s.sole_pos)
         self.sole_vel = wp.to_torch(s.sole_vel)
+        self._strike_vz = wp.to_torch(s.strike_vz)  # (N, 2) [m/s] vertical velocity of each foot's lowest point
         self._world_mask = wp.to_torch(s.world_mask)
         jq, jqd = self._joint_q, self._joint_qd
         self.q, self.qd = jq[:, 7:], jqd[:, 6:]
@@ -296,10 +297,11 @@ class G1Env(EnvViews, EpisodeLog, VecEnv):
         torch.where(first, self.feet_air_time, self.last_air_time, out=self.last_air_time)
         self.feet_air_time.masked_fill_(contact, 0.0)
         torch.where(first, self.grf_max, self.landing_force, out=self.landing_force)
-        # the approach speed: -v_z of the sole at the end of the step before the touchdown (at the end of the touchdown
-        # step itself the collision has already stopped the foot)
+        # the approach speed: -v_z of the foot's lowest point (the striking point, not the sole centre, which a tilted
+        # landing can hold still) at the end of the step before the touchdown (at the end of the touchdown step
+        # itself the collision has already stopped the foot)
         torch.neg(self._sole_vz_prev, out=self._touchdown_speed).masked_fill_(~first, 0.0)
-        self._sole_vz_prev.copy_(self.sole_vel[:, :, 2])
+        self._sole_vz_prev.copy_(self._strike_vz)
         self.contact.copy_(contact)
 
     @torch.compiler.disable  # Warp launches (and their stream scope) stay out of torch.compile (cfg.compile_step)

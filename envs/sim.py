@@ -173,11 +173,11 @@ class G1Sim:
             self.impact_reward_gt = wp.zeros(n, dtype=float)  # -alpha (f_L^2 + f_R^2) from grf_max, in the graph
             self.grf_mean = wp.zeros((n, 2), dtype=float)
             self.grf_substeps = self.sole_z_substeps = None
-            self.foot_spheres = None
+            self.foot_spheres = wp.array(self._foot_sphere_table(), dtype=wp.vec4)
+            self.strike_vz = wp.zeros((n, 2), dtype=float)  # vertical velocity of each foot's lowest point [m/s]
             if cfg.record_substeps:
                 self.grf_substeps = wp.zeros((n, cfg.decimation, 2), dtype=float)
                 self.sole_z_substeps = wp.zeros((n, cfg.decimation, 2), dtype=float)
-                self.foot_spheres = wp.array(self._foot_sphere_table(), dtype=wp.vec4)
             self.sole_point = wp.array(np.tile(np.asarray(g1_model.SOLE_CENTER, np.float32), (n, 2, 1)), dtype=wp.vec3)
             self.sole_pos = wp.zeros((n, 2), dtype=wp.vec3)
             self.sole_vel = wp.zeros((n, 2), dtype=wp.vec3)
@@ -256,8 +256,7 @@ class G1Sim:
         m.body_inv_mass.assign(inv_mass)
         m.body_inv_inertia.assign(inv_inertia)
         self.sole_point.assign(sole_point)
-        if self.foot_spheres is not None:
-            self.foot_spheres.assign(self._foot_sphere_table())
+        self.foot_spheres.assign(self._foot_sphere_table())
         self.world_mass = mass.reshape(self.cfg.num_envs, -1).sum(1)
         self.write_surfaces(worlds, notify=False)
         if notify:
@@ -429,7 +428,7 @@ class G1Sim:
         s = self.state_0
         launch_sole_state(
             s.body_q, s.body_qd, self.model.body_com, self.foot_body_wp, self.bodies_per_world,
-            self.sole_point, self.sole_pos, self.sole_vel, self.foot_gravity,
+            self.sole_point, self.foot_spheres, self.sole_pos, self.sole_vel, self.foot_gravity, self.strike_vz,
         )  # fmt: skip
         launch_base_frame(s.joint_q, s.joint_qd, g1_model.COORDS_PER_WORLD, g1_model.DOFS_PER_WORLD, self.base_frame)
 

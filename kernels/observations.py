@@ -63,14 +63,18 @@ def sole_state_kernel(
     foot_body: wp.array[int],
     bodies_per_world: int,
     sole_point: wp.array2d[wp.vec3],
+    foot_spheres: wp.array3d[wp.vec4],
     sole_pos: wp.array2d[wp.vec3],
     sole_vel: wp.array2d[wp.vec3],
     foot_gravity: wp.array2d[wp.vec3],
+    strike_vz: wp.array2d[float],
 ):
-    """One thread per (world, foot): sole-centre position [m] and velocity [m/s], world frame, and the unit gravity
-    direction in the foot link frame.
+    """One thread per (world, foot): sole-centre position [m] and velocity [m/s], world frame, the unit gravity
+    direction in the foot link frame, and the vertical velocity [m/s] of the foot's lowest point (the bottom of its
+    lowest collision sphere: the point that strikes the floor; a tilted foot's edge can hit while its centre is still).
 
     ``sole_point[w, f]`` is the sole centre in the foot link frame (per world: footwear may differ);
+    ``foot_spheres[w, f, k]`` sphere k's centre [m] in the foot link frame and radius [m];
     body_qd follows Newton's (v_com_world, omega_world) convention.
     """
     w, f = wp.tid()
@@ -83,16 +87,26 @@ def sole_state_kernel(
     sole_pos[w, f] = p
     sole_vel[w, f] = v + wp.cross(omega, p - com)
     foot_gravity[w, f] = wp.quat_rotate_inv(wp.transform_get_rotation(X), wp.vec3(0.0, 0.0, -1.0))
+    low = float(1.0e9)
+    low_p = p
+    for k in range(foot_spheres.shape[2]):
+        s = foot_spheres[w, f, k]
+        c = wp.transform_point(X, wp.vec3(s[0], s[1], s[2]))
+        if c[2] - s[3] < low:
+            low = c[2] - s[3]
+            low_p = c - wp.vec3(0.0, 0.0, s[3])
+    strike_vz[w, f] = (v + wp.cross(omega, low_p - com))[2]
 
 
-def launch_sole_state(body_q, body_qd, body_com, foot_body, bodies_per_world, sole_point, sole_pos, sole_vel,
-                      foot_gravity) -> None:
+def launch_sole_state(body_q, body_qd, body_com, foot_body, bodies_per_world, sole_point, foot_spheres, sole_pos,
+                      sole_vel, foot_gravity, strike_vz) -> None:
+    """Sole states of every (world, foot) (``sole_state_kernel``); ``strike_vz`` (worlds, 2) [m/s] out."""
     worlds = sole_pos.shape[0]
     wp.launch(
         sole_state_kernel,
         dim=(worlds, 2),
-        inputs=[body_q, body_qd, body_com, foot_body, bodies_per_world, sole_point],
-        outputs=[sole_pos, sole_vel, foot_gravity],
+        inputs=[body_q, body_qd, body_com, foot_body, bodies_per_world, sole_point, foot_spheres],
+        outputs=[sole_pos, sole_vel, foot_gravity, strike_vz],
         device=sole_pos.device,
     )
 

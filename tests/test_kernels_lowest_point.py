@@ -51,3 +51,35 @@ def test_lowest_point_matches_numpy_in_both_substep_modes(device):
     centre = np.array([[pos[w * bodies + b][2] + rot[w * bodies + b].apply([0.035, 0.0, -0.035])[2]
                         for b in foot_body] for w in range(worlds)])  # fmt: skip
     assert np.all(got[:, 1] < centre)
+
+
+@pytest.mark.parametrize("device", DEVICES)
+def test_sole_state_gives_the_lowest_points_vertical_velocity(device):
+    """strike_vz: the vertical velocity of the lowest sphere's bottom, v_com + omega x (point - com), against NumPy
+    (sole_vel, the sole centre's, alongside)."""
+    from quietwalk_warp.kernels.observations import launch_sole_state
+
+    rng = np.random.default_rng(1)
+    worlds, bodies = 3, 4
+    pos, rot, table, foot_body, want_low = _case(rng, worlds, bodies)
+    n = worlds * bodies
+    com_local = rng.normal(0.0, 0.02, (n, 3))
+    v, omega = rng.normal(0.0, 0.3, (n, 3)), rng.normal(0.0, 3.0, (n, 3))
+    sole_point = np.tile([0.035, 0.0, -0.035], (worlds, 2, 1))
+    body_q = np.concatenate([pos, rot.as_quat()], axis=1).astype(np.float32)
+    arr = lambda a, t: wp.array(np.asarray(a, np.float32), dtype=t, device=device)  # noqa: E731
+    out = [wp.zeros((worlds, 2), dtype=t, device=device) for t in (wp.vec3, wp.vec3, wp.vec3, float)]
+    launch_sole_state(arr(body_q, wp.transform), arr(np.concatenate([v, omega], 1), wp.spatial_vector),
+                      arr(com_local, wp.vec3), wp.array(foot_body, dtype=int, device=device), bodies,
+                      arr(sole_point, wp.vec3), arr(table, wp.vec4), *out)  # fmt: skip
+    sole_pos, sole_vel, _, strike = (o.numpy() for o in out)
+    for w in range(worlds):
+        for f in range(2):
+            b = w * bodies + foot_body[f]
+            com = pos[b] + rot[b].apply(com_local[b])
+            bottoms = pos[b] + rot[b].apply(table[w, f, :, :3]) - [0.0, 0.0, 0.005]
+            low = bottoms[np.argmin(bottoms[:, 2])]
+            assert low[2] == pytest.approx(want_low[w, f], abs=1e-5)
+            assert strike[w, f] == pytest.approx((v[b] + np.cross(omega[b], low - com))[2], abs=1e-4)
+            centre = pos[b] + rot[b].apply(sole_point[w, f])
+            np.testing.assert_allclose(sole_vel[w, f], v[b] + np.cross(omega[b], centre - com), atol=1e-4)
