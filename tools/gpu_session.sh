@@ -11,6 +11,11 @@
 #     --set env.reset_ground_clearance=0 as the D1 pieces from iteration 482 ran)
 #   RUNS="d2:g1-quiet:--grf-predictor c1_imu;d1c:g1-d1-continued:" bash tools/gpu_session.sh multi SECONDS
 #                                              # several resumable training pieces at once -> $OUT/checkpoint_NAME.pt
+#     D2 with its sweep and controls (docs/results/d2_sweep_2026-12-21.md: six at 2,048 worlds, ~85 k steps/s
+#     together on an H200, 345 iterations in three calls of 480 s; COMMON="... --max-iterations 345" on the last):
+#     NENV=2048 RUNS="d2:g1-quiet:--grf-predictor c1_imu;d2_a3e-6:g1-quiet:--grf-predictor c1_imu --alpha 3e-6;
+#       d2_a3e-5:g1-quiet:--grf-predictor c1_imu --alpha 3e-5;d1c:g1-d1-continued:;cv:g1-contact-velocity:;
+#       oracle:g1-quiet-oracle:" (one line, no breaks)
 #   bash tools/gpu_session.sh train-suite SECONDS  # a piece, then the suite on its checkpoint (GPU) -> $OUT/suite
 #   bash tools/gpu_session.sh dr               # DR + gait clock CUDA tests; the env with DR on vs off vs raw Newton
 #   bash tools/gpu_session.sh sweep            # raw vs env at 4,096 worlds under several solver settings

@@ -34,7 +34,8 @@ TERRAIN_STRIP_WIDTH_M = 3.0  # [m] strip width along y: +-1.5 m of sideways drif
 PAPER_METRICS = {
     "mnl_dba": ("MNL", "dBA"), "pnl_dba": ("PNL", "dBA"), "peak_grf_n": ("peak GRF 500 Hz", "N"),
     "mean_grf_n": ("mean GRF 500 Hz", "N"), "landing_force_n": ("landing force", "N"),
-    "touchdown_speed_m_s": ("touchdown speed", "m/s"), "mean_velocity_error_m_s": ("velocity error", "m/s"),
+    "touchdown_speed_m_s": ("touchdown speed", "m/s"), "strike_speed_m_s": ("strike speed 500 Hz", "m/s"),
+    "mean_velocity_error_m_s": ("velocity error", "m/s"),
     "mean_yaw_rate_error_rad_s": ("yaw error", "rad/s"), "fall_rate": ("falls", "share"),
     "touchdowns_per_foot_per_s": ("cadence", "1/s per foot"), "swing_duration_s": ("swing", "s"),
     "swing_clearance_m": ("clearance", "m"), "duty_factor": ("duty factor", "-"),
@@ -72,11 +73,13 @@ def run_paper(policy, *, trials: int = 5, seconds: float = 10.0, settle_s: float
             arrays.update(substep_grf=run.substeps["substep_grf"], substep_sole_z=run.substeps["substep_sole_z"])
         start = int(round(settle_s / float(run.env_config["sim_dt"] * run.env_config["decimation"])))
         walk = {k: (v[start:] if isinstance(v, np.ndarray) and v.ndim >= 2 else v) for k, v in arrays.items()}
-        mnl, pnl = noise(walk)
+        mnl, pnl, *strike = noise(walk)
         # a trial that fell has no walk's sound: the env restarted it from rest (the fall rate reports it)
         fell = np.asarray(run.worlds["fell"], bool)
         run.worlds["mnl_dba"] = np.where(fell, np.nan, np.asarray(mnl, float))
         run.worlds["pnl_dba"] = np.where(fell, np.nan, np.asarray(pnl, float))
+        if strike:  # the 500 Hz windows' median striking speed [m/s] (the noise measure's input)
+            run.worlds["strike_speed_m_s"] = np.where(fell, np.nan, np.asarray(strike[0], float))
     return run.stats(), run
 
 
