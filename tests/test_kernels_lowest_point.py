@@ -4,9 +4,8 @@ striking edge, below the sole centre (the touchdown speed is read off it)."""
 import numpy as np
 import pytest
 import warp as wp
-from scipy.spatial.transform import Rotation
-
 from quietwalk_warp.kernels.substeps import launch_record_sole_z_mujoco, launch_record_sole_z_newton
+from scipy.spatial.transform import Rotation
 
 DEVICES = ["cpu"] + (["cuda:0"] if wp.is_cuda_available() else [])
 
@@ -72,7 +71,7 @@ def test_sole_state_gives_the_lowest_points_vertical_velocity(device):
     launch_sole_state(arr(body_q, wp.transform), arr(np.concatenate([v, omega], 1), wp.spatial_vector),
                       arr(com_local, wp.vec3), wp.array(foot_body, dtype=int, device=device), bodies,
                       arr(sole_point, wp.vec3), arr(table, wp.vec4), *out)  # fmt: skip
-    sole_pos, sole_vel, _, strike = (o.numpy() for o in out)
+    _, sole_vel, _, strike = (o.numpy() for o in out)
     for w in range(worlds):
         for f in range(2):
             b = w * bodies + foot_body[f]
