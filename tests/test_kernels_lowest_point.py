@@ -4,8 +4,9 @@ striking edge, below the sole centre (the touchdown speed is read off it)."""
 import numpy as np
 import pytest
 import warp as wp
-from quietwalk_warp.kernels.substeps import launch_record_sole_z_mujoco, launch_record_sole_z_newton
 from scipy.spatial.transform import Rotation
+
+from quietwalk_warp.kernels.substeps import launch_record_sole_z_mujoco, launch_record_sole_z_newton
 
 DEVICES = ["cpu"] + (["cuda:0"] if wp.is_cuda_available() else [])
 
