@@ -54,7 +54,8 @@ case "$mode" in
     python -c "import warp, newton, mujoco, mujoco_warp, torch; print('warp', warp.__version__, 'newton', newton.__version__, 'mujoco', mujoco.__version__, 'torch', torch.__version__, torch.version.cuda)"
     timeout "${TEST_TIMEOUT:-200}" python -m pytest -q -p no:cacheprovider -k "cuda and not cpu_equals and not cpu_device" \
       tests/test_env.py tests/test_kernels_dls.py tests/test_kernels_contact_jacobian.py tests/test_kernels_impact.py \
-      tests/test_kernels_capture.py tests/test_grf_train.py tests/test_env_step_graph.py tests/test_grf_closed_form.py tests/test_kernels_foot_contact.py 2>&1 | tee "$OUT/cuda_tests.txt" | tail -25
+      tests/test_kernels_capture.py tests/test_grf_train.py tests/test_env_step_graph.py tests/test_grf_closed_form.py tests/test_kernels_foot_contact.py \
+      tests/test_kernels_lowest_point.py 2>&1 | tee "$OUT/cuda_tests.txt" | tail -25
     ;;
   first)
     # call 1 of 2 (a fresh machine costs minutes to stage): the CUDA tests, and
