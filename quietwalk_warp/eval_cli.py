@@ -15,15 +15,14 @@ TINY = {"trials": 1, "seconds": 2.0, "settle_s": 0.5}
 """``--tiny``: 1 trial, 2 s (CI on the CPU)."""
 
 
-def score_noise(arrays: dict) -> tuple[np.ndarray, ...]:
+def score_noise(arrays: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(MNL (N,), PNL (N,)) [dBA] of a recording (``RolloutRecorder.arrays()``): the acoustics package's measure,
-    the two leg microphones averaged in dB; NaN for a silent world. With ``substep_grf`` / ``substep_sole_z``
-    (T, N, 2, S) [N, m] (``SubstepObserver``) the touchdowns are read off their 500 Hz windows (speed of the foot's
-    lowest point just before the force rises, onset impulse, rise time) rather than the 50 Hz control steps, and a
-    third array (N,) [m/s] is returned: each world's median striking speed over those windows (NaN without one), what
-    the noise hears, beside the 50 Hz touchdown speed a policy can hold low by dropping its foot within a step."""
+    the two leg microphones averaged in dB; NaN for a silent world; and (N,) [m/s] each world's median striking speed,
+    the touchdown speed the measure sized its collisions from. With ``substep_grf`` / ``substep_sole_z`` (T, N, 2, S)
+    [N, m] (``SubstepObserver``) the touchdowns are read off their 500 Hz windows (speed of the foot's lowest point
+    just before the force rises, onset impulse, rise time) rather than the 50 Hz control steps: the speed a policy
+    cannot hold low by dropping its foot within a step, as it can the 50 Hz touchdown speed."""
     from .acoustics.measure import measure_rollout
-    from .acoustics.rollout import load_rollout
     from .acoustics.windows import touchdown_windows
 
     arrays = dict(arrays)
@@ -32,18 +31,7 @@ def score_noise(arrays: dict) -> tuple[np.ndarray, ...]:
         arrays.update(touchdown_windows(grf, sole_z, arrays["contact"]))
     rep = measure_rollout(arrays)
     clean = lambda a: np.where(np.isfinite(a), a, np.nan).mean(1)  # noqa: E731
-    if grf is None or sole_z is None:
-        return clean(rep.mnl_db), clean(rep.pnl_db)
-    windows = load_rollout(arrays)["windows"]
-    n = arrays["contact"].shape[1]
-    strike = np.full(n, np.nan)
-    if len(windows):
-        rows = np.arange(len(windows))
-        speed = windows.touchdown_states(rows, grf.shape[-1] * windows.sim_dt, 0.02)[0]  # dt = S substeps
-        world = windows.index[:, 1]
-        for w in np.unique(world):
-            strike[w] = float(np.median(speed[world == w]))
-    return clean(rep.mnl_db), clean(rep.pnl_db), strike
+    return clean(rep.mnl_db), clean(rep.pnl_db), rep.touchdown_speed_mps
 
 
 def _policies(paths, device: str):

@@ -126,6 +126,10 @@ class NoiseReport:
     surface: list[str]
     touchdown_counts: np.ndarray
     """(N, 2 feet) touchdowns in the window."""
+    touchdown_speed_mps: np.ndarray
+    """(N,) [m/s] the median over a world's touchdowns in the window of the speed its collision pulses were sized
+    from (the foot's lowest point just before the force rises, off the 500 Hz windows where the rollout has them);
+    NaN for a world without one."""
     window_s: tuple[float, float]
     config: NoiseConfig
     curves: dict[int, LevelCurve] = field(default_factory=dict)
@@ -287,6 +291,9 @@ def measure_rollout(
     in_window = (td.time_s >= t0) & (td.time_s < t1)
     counts = np.zeros((n, 2), dtype=np.int64)
     np.add.at(counts, (td.world[in_window], td.foot[in_window]), 1)
+    speeds = np.full(n, np.nan)
+    for w in np.unique(td.world[in_window]):
+        speeds[w] = float(np.median(td.speed_mps[in_window & (td.world == w)]))
     col = pulses.collision
     pct = lambda a: [round(float(v), 3) for v in np.percentile(a, [5, 50, 95])] if a.size else []  # noqa: E731
     diag = {
@@ -303,5 +310,5 @@ def measure_rollout(
         diag["warning"] = "no touchdowns in the window: every level is -inf (silent)"
     return NoiseReport(mnl_db=levels[0], pnl_db=levels[1], lz_mean_db=levels[2], lz_max_db=levels[3],
                        footwear=[f.name for f in fw], surface=[s.name for s in sf], touchdown_counts=counts,
-                       window_s=(t0, t1), config=config, curves=curves, pressure=pressures,
+                       touchdown_speed_mps=speeds, window_s=(t0, t1), config=config, curves=curves, pressure=pressures,
                        diagnostics=diag)  # fmt: skip

@@ -6,8 +6,9 @@
   enough for the walk: :func:`terrain_strip`): falls, slip, tracking, posture;
 * ``suite``: the velocity + gait + robustness suite (``eval.suite``).
 
-``noise(arrays) -> (mnl (N,), pnl (N,))`` [dBA] scores a recording (``RolloutRecorder.arrays()``); the acoustics
-package provides it (this stage does not import it: the noise measure sits above it in the data flow).
+``noise(arrays) -> (mnl (N,), pnl (N,) [dBA], striking speed (N,) [m/s])`` scores a recording
+(``RolloutRecorder.arrays()``); the acoustics package provides it (this stage does not import it: the noise measure
+sits above it in the data flow).
 """
 
 from __future__ import annotations
@@ -40,7 +41,8 @@ PAPER_METRICS = {
     "touchdowns_per_foot_per_s": ("cadence", "1/s per foot"), "swing_duration_s": ("swing", "s"),
     "swing_clearance_m": ("clearance", "m"), "duty_factor": ("duty factor", "-"),
     "double_support_share": ("double support", "share"), "tap_share": ("taps", "share of stances"),
-    "foot_slip_m_per_step": ("slip", "m/step"), "peak_grf_bw": ("peak GRF/step", "BW"), "peak_grf_max_bw": ("peak GRF/step 500 Hz", "BW"),
+    "foot_slip_m_per_step": ("slip", "m/step"), "peak_grf_bw": ("peak GRF/step", "BW"),
+    "peak_grf_max_bw": ("peak GRF/step 500 Hz", "BW"),
     "torso_pitch_rms_rad": ("pitch RMS", "rad"), "torso_roll_rms_rad": ("roll RMS", "rad"),
     "grf_pred_rmse_n": ("GRF pred. RMSE", "N"), "grf_pred_mae_n": ("GRF pred. MAE", "N"),
     "grf_pred_r2": ("GRF pred. R2", "-"),
@@ -73,13 +75,13 @@ def run_paper(policy, *, trials: int = 5, seconds: float = 10.0, settle_s: float
             arrays.update(substep_grf=run.substeps["substep_grf"], substep_sole_z=run.substeps["substep_sole_z"])
         start = int(round(settle_s / float(run.env_config["sim_dt"] * run.env_config["decimation"])))
         walk = {k: (v[start:] if isinstance(v, np.ndarray) and v.ndim >= 2 else v) for k, v in arrays.items()}
-        mnl, pnl, *strike = noise(walk)
+        mnl, pnl, strike = noise(walk)
         # a trial that fell has no walk's sound: the env restarted it from rest (the fall rate reports it)
         fell = np.asarray(run.worlds["fell"], bool)
         run.worlds["mnl_dba"] = np.where(fell, np.nan, np.asarray(mnl, float))
         run.worlds["pnl_dba"] = np.where(fell, np.nan, np.asarray(pnl, float))
-        if strike:  # the 500 Hz windows' median striking speed [m/s] (the noise measure's input)
-            run.worlds["strike_speed_m_s"] = np.where(fell, np.nan, np.asarray(strike[0], float))
+        # the median striking speed [m/s] the noise measure sized its collisions from (off the 500 Hz windows)
+        run.worlds["strike_speed_m_s"] = np.where(fell, np.nan, np.asarray(strike, float))
     return run.stats(), run
 
 
