@@ -395,9 +395,10 @@ class G1Sim:
 
     def _record_substep(self, k: int, *, total_force=None, foot_fz=None) -> None:
         """With ``record_substeps``: substep ``k``'s per-foot force (before ``_accumulate_grf`` zeroes ``foot_fz``)
-        and the feet's lowest-point heights at its end into slot k of grf_substeps / sole_z_substeps. Newton mode reads ``body_q`` (the
-        step pulled it); MuJoCo mode recomputes MuJoCo's body frames from the stepped qpos (``mujoco_warp.kinematics``:
-        after a step they still hold the substep's start, and the next step recomputes them anyway)."""
+        and the feet's lowest-point heights at its end into slot k of grf_substeps / sole_z_substeps. Newton mode
+        reads ``body_q`` (the step pulled it); MuJoCo mode recomputes MuJoCo's body frames from the stepped qpos
+        (``mujoco_warp.kinematics``: after a step they still hold the substep's start, and the next step recomputes
+        them anyway)."""
         if self.grf_substeps is None:
             return
         launch_record_grf(total_force, foot_fz, k, self.grf_substeps)

@@ -55,6 +55,20 @@ def launch_grf_accumulate(total_force, substep: int, substeps: int, grf_last, gr
     )
 
 
+@wp.func
+def lowest_point(p: wp.vec3, R: wp.mat33, spheres: wp.array3d[wp.vec4], w: int, f: int) -> wp.vec3:
+    """The world position [m] of the lowest sphere bottom of foot ``f`` in world ``w`` (``spheres[w, f, k]``: centre
+    in the foot frame and radius [m]) for the foot frame at ``p`` [m] with rotation ``R``: the point that strikes the
+    floor first."""
+    low = wp.vec3(0.0, 0.0, 1.0e9)
+    for k in range(spheres.shape[2]):
+        s = spheres[w, f, k]
+        b = p + R * wp.vec3(s[0], s[1], s[2]) - wp.vec3(0.0, 0.0, s[3])
+        if b[2] < low[2]:
+            low = b
+    return low
+
+
 @wp.kernel
 def sole_state_kernel(
     body_q: wp.array[wp.transform],
@@ -87,15 +101,9 @@ def sole_state_kernel(
     sole_pos[w, f] = p
     sole_vel[w, f] = v + wp.cross(omega, p - com)
     foot_gravity[w, f] = wp.quat_rotate_inv(wp.transform_get_rotation(X), wp.vec3(0.0, 0.0, -1.0))
-    low = float(1.0e9)
-    low_p = p
-    for k in range(foot_spheres.shape[2]):
-        s = foot_spheres[w, f, k]
-        c = wp.transform_point(X, wp.vec3(s[0], s[1], s[2]))
-        if c[2] - s[3] < low:
-            low = c[2] - s[3]
-            low_p = c - wp.vec3(0.0, 0.0, s[3])
-    strike_vz[w, f] = (v + wp.cross(omega, low_p - com))[2]
+    R = wp.quat_to_matrix(wp.transform_get_rotation(X))
+    low = lowest_point(wp.transform_get_translation(X), R, foot_spheres, w, f)
+    strike_vz[w, f] = (v + wp.cross(omega, low - com))[2]
 
 
 def launch_sole_state(body_q, body_qd, body_com, foot_body, bodies_per_world, sole_point, foot_spheres, sole_pos,

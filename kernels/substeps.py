@@ -16,6 +16,8 @@ from __future__ import annotations
 
 import warp as wp
 
+from .observations import lowest_point
+
 
 @wp.kernel
 def record_grf_kernel(
@@ -34,17 +36,6 @@ def record_grf_kernel(
     grf_substeps[w, substep, f] = wp.max(fz, 0.0)
 
 
-@wp.func
-def lowest_point_z(p: wp.vec3, R: wp.mat33, spheres: wp.array3d[wp.vec4], w: int, f: int) -> float:
-    """min over foot f's spheres (centre xyz, radius in the foot frame) of the world height of its bottom [m]."""
-    low = float(1.0e9)
-    for k in range(spheres.shape[2]):
-        s = spheres[w, f, k]
-        c = p + R * wp.vec3(s[0], s[1], s[2])
-        low = wp.min(low, c[2] - s[3])
-    return low
-
-
 @wp.kernel
 def record_sole_z_newton_kernel(
     body_q: wp.array[wp.transform],
@@ -58,7 +49,7 @@ def record_sole_z_newton_kernel(
     w, f = wp.tid()
     X = body_q[w * bodies_per_world + foot_body[f]]
     R = wp.quat_to_matrix(wp.transform_get_rotation(X))
-    sole_z_substeps[w, substep, f] = lowest_point_z(wp.transform_get_translation(X), R, foot_spheres, w, f)
+    sole_z_substeps[w, substep, f] = lowest_point(wp.transform_get_translation(X), R, foot_spheres, w, f)[2]
 
 
 @wp.kernel
@@ -73,7 +64,7 @@ def record_sole_z_mujoco_kernel(
     """The foot's lowest-point height [m] from MuJoCo Warp's body frames (the same frames as Newton's bodies)."""
     w, f = wp.tid()
     b = mj_foot_body[f]
-    sole_z_substeps[w, substep, f] = lowest_point_z(xpos[w, b], xmat[w, b], foot_spheres, w, f)
+    sole_z_substeps[w, substep, f] = lowest_point(xpos[w, b], xmat[w, b], foot_spheres, w, f)[2]
 
 
 def launch_record_grf(total_force, foot_fz, substep: int, grf_substeps) -> None:
