@@ -93,6 +93,8 @@ def test_drop_speed_doubling_adds_6_db_and_levels_follow_peak_grf():
     r = measure_rollout(arrays)
     assert np.all(np.diff(peak) > 0)
     assert np.all(np.diff(r.pnl_db.mean(1)) > 1.0) and np.all(np.diff(r.mnl_db.mean(1)) > 1.0)
+    # the report's per-world striking speed is the speed each world landed at (read off its 500 Hz windows)
+    np.testing.assert_allclose(r.touchdown_speed_mps, v, rtol=0.15)
     # forces alone (same speeds) only scale the slow loading: levels do not drop
     doubled = dict(arrays, grf_mean=2 * arrays["grf_mean"], td_grf=2 * arrays["td_grf"])
     assert np.all(measure_rollout(doubled).mnl_db >= r.mnl_db - 1e-6)

@@ -208,6 +208,20 @@ def _per_world(value, n: int, from_meta: list[str] | None, kind: str, get) -> li
     return [get(v) for v in value]
 
 
+def _median_per_world(world: np.ndarray, values: np.ndarray, n: int) -> np.ndarray:
+    """(n,) the median of ``values`` (M,) per world index ``world`` (M,), NaN for a world with none (one sort, no loop
+    over worlds: a 4,096-world rollout holds ~100 k touchdowns)."""
+    order = np.lexsort((values, world))
+    w, v = world[order], values[order]
+    start, stop = np.searchsorted(w, np.arange(n), "left"), np.searchsorted(w, np.arange(n), "right")
+    count = stop - start
+    out = np.full(n, np.nan)
+    has = count > 0
+    lo, hi = start + (count - 1) // 2, start + count // 2
+    out[has] = 0.5 * (v[lo[has]] + v[hi[has]])
+    return out
+
+
 def prepare_pulses(rollout: Mapping[str, Any], config: NoiseConfig, *, footwear=None,
                    surface=None) -> tuple[Touchdowns, Pulses, list[Footwear], list[Surface]]:  # fmt: skip
     """Touchdowns and pulses of a loaded rollout (``rollout.load_rollout``) under ``config``."""
@@ -291,9 +305,7 @@ def measure_rollout(
     in_window = (td.time_s >= t0) & (td.time_s < t1)
     counts = np.zeros((n, 2), dtype=np.int64)
     np.add.at(counts, (td.world[in_window], td.foot[in_window]), 1)
-    speeds = np.full(n, np.nan)
-    for w in np.unique(td.world[in_window]):
-        speeds[w] = float(np.median(td.speed_mps[in_window & (td.world == w)]))
+    speeds = _median_per_world(td.world[in_window], td.speed_mps[in_window], n)
     col = pulses.collision
     pct = lambda a: [round(float(v), 3) for v in np.percentile(a, [5, 50, 95])] if a.size else []  # noqa: E731
     diag = {
