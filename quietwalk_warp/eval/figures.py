@@ -202,7 +202,8 @@ def alpha_tradeoff(result: dict, alphas: dict[str, float], path: str | Path, *, 
                         xytext=(6, 4), fontsize=8)  # fmt: skip
         for j, (name, x, m) in enumerate(ctl):
             ax.plot(x, m[key], "s", ms=7, color=f"C{(j + 1) % 10}")
-            ax.annotate(name, (x, m[key]), textcoords="offset points", xytext=(6, -10), fontsize=8, color=f"C{(j + 1) % 10}")
+            ax.annotate(name, (x, m[key]), textcoords="offset points", xytext=(6, -10), fontsize=8,
+                        color=f"C{(j + 1) % 10}")  # fmt: skip
         ax.set_xlabel("velocity tracking error [m/s]")
         ax.set_ylabel(TRADEOFF_KEYS[key])
         ax.margins(x=0.25, y=0.2)

@@ -96,13 +96,7 @@ def peak_grf_per_step(contact: np.ndarray, force: np.ndarray, dt: float, body_we
 
 def tap_share(contact: np.ndarray, dt: float) -> np.ndarray:
     """(W,) the share of complete stances (both feet pooled) shorter than ``TAP_MAX_S``; NaN without a stance."""
-    c = contact.astype(bool)
-    out = np.full(c.shape[1], np.nan)
-    for i in range(c.shape[1]):
-        durations = [(b - a) * dt for f in range(2) for a, b in _runs(c[:, i, f])]
-        if durations:
-            out[i] = float(np.mean(np.asarray(durations) < TAP_MAX_S - 1e-9))
-    return out
+    return _per_run(contact.astype(bool), None, dt, swing=False, reduce=lambda v, dur: float(dur < TAP_MAX_S - 1e-9))
 
 
 def duty_factor(contact: np.ndarray) -> np.ndarray:
