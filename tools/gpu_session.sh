@@ -15,7 +15,7 @@
 #     together on an H200, 345 iterations in three calls of 480 s; COMMON="... --max-iterations 345" on the last):
 #     NENV=2048 RUNS="d2:g1-quiet:--grf-predictor c1_imu;d2_a3e-6:g1-quiet:--grf-predictor c1_imu --alpha 3e-6;
 #       d2_a3e-5:g1-quiet:--grf-predictor c1_imu --alpha 3e-5;d1c:g1-d1-continued:;cv:g1-contact-velocity:;
-#       oracle:g1-quiet-oracle:" (one line, no breaks); PRECHECK=1 runs `check` beside the first piece
+#       oracle:g1-quiet-oracle:" (one line, no breaks); BESIDE: a job beside them (below)
 #   bash tools/gpu_session.sh train-suite SECONDS  # a piece, then the suite on its checkpoint (GPU) -> $OUT/suite
 #   bash tools/gpu_session.sh dr               # DR + gait clock CUDA tests; the env with DR on vs off vs raw Newton
 #   bash tools/gpu_session.sh sweep            # raw vs env at 4,096 worlds under several solver settings
@@ -204,9 +204,11 @@ case "$mode" in
     common=${COMMON:-"--init checkpoints/g1-flat/checkpoint.pt --seed 1 --no-grf-compile --set env.reset_ground_clearance=0"}
     IFS=';' read -r -a runs <<< "${RUNS:?RUNS=NAME:PRESET:ARGS;...}"
     names=(); pids=()
-    # PRECHECK=1: the CUDA tests beside the first piece (-> $OUT/cuda_tests.txt, the 8th file), so a lease that has
-    # time for the training only still checks the kernels it trains with
-    [ "${PRECHECK:-0}" = 1 ] && { TEST_TIMEOUT=240 bash "$0" check > /tmp/qw_check.log 2>&1 & }
+    # BESIDE="command": one more job beside the pieces, writing under $BOUT (-> $OUT/beside.tar, the 8th file), so a
+    # lease that has time for the training only still runs it: the CUDA tests (BESIDE='OUT=$BOUT bash tools/gpu_session.sh
+    # check') or the paper protocol (its wall time then an upper bound: it shares the GPU with the pieces)
+    export BOUT=/tmp/qw/beside; beside=""
+    if [ -n "${BESIDE:-}" ]; then mkdir -p "$BOUT"; ( bash -c "$BESIDE" > "$BOUT/log.txt" 2>&1 ) & beside=$!; fi
     for spec in "${runs[@]}"; do
       IFS=':' read -r name preset args <<< "$spec"
       names+=("$name")
@@ -238,6 +240,7 @@ PY
     wait "${pids[@]}"
     kill "$snapshots" 2>/dev/null; wait "$snapshots" 2>/dev/null
     snap_all
+    if [ -n "$beside" ]; then wait "$beside"; tar cf "$OUT/beside.tar" -C "$BOUT" . && tail -15 "$BOUT/log.txt"; fi
     for name in "${names[@]}"; do echo "== $name"; grep -v "^Module\|Could not find git\|linesearch\|warn_overflow" "/tmp/qw/$name.log" | tail -4; done
     ;;
   train)
