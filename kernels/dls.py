@@ -22,6 +22,10 @@ from quietwalk_warp.kernels._torch import FLOAT_DTYPES, check_tensor, launch, wa
 
 __all__ = ["dls_project", "dls_project_reference", "dls_project_torch"]
 
+# a Gram determinant below GRAM_RTOL * a00 * a11 (rows within ~0.06 deg of parallel) counts as 0: on the GPU the
+# fused multiply-adds leave a rounding residue in a00 a11 - a01^2 where the CPU's product cancels exactly, and a
+# singular J with zero damping must give inf/NaN on both (with damping the change is below 1e-6 of det)
+GRAM_RTOL = wp.constant(1e-6)
 MODE_RAW = 0
 MODE_RELU = 1
 MODE_SOFTPLUS = 2
@@ -86,7 +90,7 @@ def _dls_forward_kernel(
     # rounded gram keeps det >= λ⁴ for nearly parallel rows (straight legs).
     # (a NaN gram stays NaN: wp.max would turn it into 0)
     gram = a00 * a11 - a01 * a01
-    if gram < tau.dtype(0.0):
+    if gram < tau.dtype(GRAM_RTOL) * a00 * a11:
         gram = tau.dtype(0.0)
     det = gram + lam2 * (a00 + a11) + lam2 * lam2
     inv_det = tau.dtype(1.0) / det
@@ -307,7 +311,8 @@ def dls_project_torch(
     j0, j1 = J[:, 0], J[:, 1]
     a00, a01, a11 = (j0 * j0).sum(-1), (j0 * j1).sum(-1), (j1 * j1).sum(-1)
     c = torch.einsum("bin,bn->bi", J, tau)
-    gram = (a00 * a11 - a01 * a01).clamp_min(0.0)
+    gram = a00 * a11 - a01 * a01
+    gram = torch.where(gram < GRAM_RTOL * a00 * a11, torch.zeros_like(gram), gram)  # NaN stays NaN
     det = gram + lam2 * (a00 + a11) + lam2 * lam2
     r0 = ((a11 + lam2) * c[:, 0] - a01 * c[:, 1]) / det
     r1 = ((a00 + lam2) * c[:, 1] - a01 * c[:, 0]) / det

@@ -59,7 +59,7 @@ def test_observation_groups_and_shapes(stand_env):
     torch.testing.assert_close(frame[:, -1, :29], env.q - env.default_q)
     torch.testing.assert_close(frame[:, -2], obs["policy"].view(4, 6, -1)[:, -1])
     # the gait clock: [sin, cos] of the phase of each world's episode time (unit length)
-    torch.testing.assert_close(frame[:, -1, -2:].norm(dim=1), torch.ones(4))
+    torch.testing.assert_close(frame[:, -1, -2:].norm(dim=1), torch.ones(4, device=frame.device))
     # proprio history for the GRF predictor: [q, qd, qdd, ang vel, gravity]
     assert env.proprio_history.shape == (4, 6, 93)
     # standing upright: gravity points down in the pelvis frame

@@ -258,3 +258,20 @@ def test_bad_input_gives_the_same_answer_as_the_torch_path(device, dtype, option
     finite = torch.isfinite(expected)
     torch.testing.assert_close(got[finite], expected[finite], rtol=1e-4, atol=1e-3)
     assert torch.isnan(got[0]).any() and torch.isnan(got[3]).all()  # a NaN torque or Jacobian entry shows
+
+
+@pytest.mark.parametrize("device", DEVICES)
+def test_rows_parallel_within_rounding_count_as_singular(device):
+    """Rows parallel up to a rounding residue (the GPU's fused multiply-adds leave one where the CPU cancels exactly)
+    are singular in both paths: zero damping gives non-finite forces, never a finite 1e8 N."""
+    gen = torch.Generator().manual_seed(3)
+    J = _random_leg_jacobian(gen, 2, block=False).to(torch.float64)
+    J[:, 1] = 2.0 * J[:, 0]
+    J[:, 1, 0] += 1e-5 * J[:, 0].norm(dim=1)  # sin^2 of the rows' angle ~1e-11: below GRAM_RTOL
+    tau = torch.randn(2, 29, generator=gen, dtype=torch.float64) * 20.0
+    expected = dls_project_torch(J, tau, 0.0, clamp=False)
+    got = dls_project(J.to(device), tau.to(device), 0.0, clamp=False).cpu()
+    assert not torch.isfinite(expected).any() and not torch.isfinite(got).any()
+    # with damping the same rows are solved, and the threshold leaves the answer as it was
+    damped = dls_project_torch(J, tau, 0.05, clamp=False)
+    torch.testing.assert_close(dls_project(J.to(device), tau.to(device), 0.05, clamp=False).cpu(), damped)
