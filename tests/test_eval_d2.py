@@ -153,3 +153,35 @@ def test_critic_command_reads_a_shipped_history_and_an_evaluation(tmp_path, caps
     assert report["closed_loop"]["pass"] and report["closed_loop"]["heldout_source"] == "d1's rollouts"
     rows, task = load_history(tmp_path / "d2_policy.json")
     assert task == "g1-quiet" and len(rows) == 2
+
+
+def test_phase_table_bins_by_contact_phase_against_hand_computed_values():
+    from quietwalk_warp.eval.critic import phase_table
+
+    # two swing steps (truth 0, critic 10 / 30), one touchdown (800 vs 400), one stance (300 vs 300)
+    pred, true, phase = [10.0, 30.0, 400.0, 300.0], [0.0, 0.0, 800.0, 300.0], [0, 0, 1, 2]
+    t = phase_table(pred, true, phase)
+    assert t["swing"]["share"] == 0.5 and t["swing"]["bias_n"] == 20.0 and t["swing"]["rmse_n"] == pytest.approx(22.4, abs=0.1)
+    assert t["touchdown"]["bias_n"] == -400.0 and t["stance"]["rmse_n"] == 0.0
+    # the touchdown holds 800^2 / (800^2 + 300^2) of the true squares but 400^2 / (10^2+30^2+400^2+300^2) predicted
+    assert t["touchdown"]["true_f2_share"] == pytest.approx(640000 / 730000, abs=1e-4)
+    assert t["touchdown"]["pred_f2_share"] == pytest.approx(160000 / 251000, abs=1e-4)
+    assert t["all"]["share"] == 1.0
+    with pytest.raises(ValueError, match="phase_table"):
+        phase_table([1.0], [1.0, 2.0], [0])
+
+
+def test_phases_command_scores_the_shipped_critic_on_a_short_rollout(tmp_path, capsys):
+    from quietwalk_warp.cli import main
+    from quietwalk_warp.models import MODELS
+
+    out = tmp_path / "phases.json"
+    assert main(["d2", "phases", str(MODELS / "d1_policy.pt"), "--grf-model", "c1_imu", "--floors", "concrete", "--trials", "1",
+                 "--seconds", "1.5", "--settle", "0.5", "--json", str(out)]) == 0
+    report = json.loads(out.read_text())
+    table = report["phases"]["d1_policy"]
+    assert report["truth"] == "peak" and table["all"]["share"] == 1.0
+    # a walk at 1.2 m/s: both feet spend time in stance and in swing, and stance carries most of the true squares
+    assert table["stance"]["share"] > 0.2 and table["swing"]["share"] > 0.1
+    assert table["stance"]["true_f2_share"] > 0.5 and table["swing"]["true_n"] < 5.0
+    assert main(["d2", "phases", str(MODELS / "d1_policy.pt"), "--grf-model", "c1_imu", "--seconds", "1", "--settle", "1"]) == 2

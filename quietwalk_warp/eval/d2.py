@@ -6,7 +6,8 @@
   impact fell while the true force did not (the policy found states where its critic under-predicts);
 * ``closed_loop_check``: the predictor's RMSE on D2's own rollouts against its held-out RMSE (the target: <= 1.5 x).
 
-``quietwalk d2 pick`` and ``quietwalk d2 critic`` print these as JSON (``--json -``: alone on stdout).
+``quietwalk d2 pick`` and ``quietwalk d2 critic`` print these as JSON (``--json -``: alone on stdout);
+``quietwalk d2 phases`` rolls policies out and prints the critic's error per contact phase (``eval.critic``).
 """
 
 from __future__ import annotations
@@ -309,6 +310,31 @@ def _run_critic(args) -> int:
     return 0
 
 
+def _run_phases(args) -> int:
+    from ..grf.predictor import GRFPredictor
+    from ..models import grf_model_path
+    from ..policies import load_policy
+    from .cells import Cell, run_cells
+    from .critic import CriticPhaseObserver, phase_markdown
+
+    if args.trials < 1 or args.seconds <= args.settle:
+        raise ValueError(f"--trials >= 1 and --seconds > --settle expected, got {args.trials}, {args.seconds}")
+    predictor = GRFPredictor.from_checkpoint(grf_model_path(args.grf_model), args.device, output=args.output)
+    truth = args.truth or ("peak" if args.output == "peak" else "mean")
+    cells = [Cell(f"{fw}/{fl}", tuple(args.command), fw, fl) for fw in args.footwear for fl in args.floors]
+    tables = {}
+    for path in args.policies:
+        policy = load_policy(path, args.device)
+        observer = CriticPhaseObserver(predictor.grf_provider(), truth=truth, skip_s=args.settle)
+        run_cells(policy, cells, trials=args.trials, seconds=args.seconds, settle_s=args.settle, device=args.device,
+                  seed=args.seed, observers=(observer,))  # fmt: skip
+        tables[policy.name] = observer.result()
+    report = {"grf_model": args.grf_model, "output": args.output, "truth": truth, "command": list(args.command),
+              "cells": [c.name for c in cells], "trials": args.trials, "seconds": args.seconds, "phases": tables}
+    _emit(report, args.json, phase_markdown(tables))
+    return 0
+
+
 def register(sub) -> None:
     from ..cli import add_parser
 
@@ -337,3 +363,18 @@ def register(sub) -> None:
     c.add_argument("--footwear", default="barefoot", help="cells judged ('all': every cell)")
     c.add_argument("--json", default=None, help="write the report here ('-': to stdout)")
     c.set_defaults(func=_run_critic)
+    f = add_parser(d2, "phases", help="a frozen critic's error per contact phase (swing, touchdown, stance) on rollouts")
+    f.add_argument("policies", nargs="+", metavar="POLICY", help="exported policies or checkpoints (D1, D2, ...)")
+    f.add_argument("--grf-model", required=True, help="the critic: a shipped GRF model name (c1_imu, ...) or a path")
+    f.add_argument("--output", default="peak", choices=("peak", "mean"), help="the critic's head (D2's: peak)")
+    f.add_argument("--truth", default=None, choices=("peak", "mean"), help="scored against (default: as --output)")
+    f.add_argument("--footwear", nargs="+", default=["barefoot"])
+    f.add_argument("--floors", nargs="+", default=["concrete", "wood", "carpet", "yoga_mat"])
+    f.add_argument("--command", type=float, nargs=3, default=(1.2, 0.0, 0.0), metavar=("VX", "VY", "WZ"))
+    f.add_argument("--trials", type=int, default=2, help="worlds per cell")
+    f.add_argument("--seconds", type=float, default=10.0)
+    f.add_argument("--settle", type=float, default=2.0, help="seconds from the standing start not scored")
+    f.add_argument("--device", default="cpu")
+    f.add_argument("--seed", type=int, default=0)
+    f.add_argument("--json", default=None, help="write the report here ('-': to stdout, the table to stderr)")
+    f.set_defaults(func=_run_phases)

@@ -1,0 +1,88 @@
+"""Where a frozen GRF critic errs along the gait: the forces an impact reward sees against the simulator's truth of
+the same kind, binned by each foot's contact phase (issue: QuietWalk itself, the critic-exploitation check).
+
+A policy that lowers its critic's force but not the true one (``d2.critic_exploitation``) has found states where the
+critic under-predicts; this module says which: swing (the foot in the air: a critic that reads force there is
+wrong), touchdown (the step a foot lands in, a swing foot's tap included), or stance (body-weight support). Per phase
+it reports the share of foot-steps, the mean true and predicted force, the bias and RMSE, and the phase's share of
+the penalised sum of squares, predicted and true: a phase whose predicted share is far below its true share is where
+the penalty does not reach.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+
+from .rollout import StepInfo
+
+PHASES = ("swing", "touchdown", "stance")
+TRUTHS = ("peak", "mean")
+"""The truth a critic is scored against: ``peak`` (``env.grf_max``, the max over the step's substeps: a landing-peak
+head's label, what D2's impact term penalises) or ``mean`` (``env.grf_mean``: the paper's step-mean force)."""
+
+
+class CriticPhaseObserver:
+    """Records, after the first ``skip_s`` seconds (the histories fill, the standing start), per step and foot of every live world: ``provider(env)`` (N, 2) [N], the truth
+    (``truth``: "peak" or "mean") and the phase (0 swing, 1 touchdown, 2 stance; ``env.contact`` and
+    ``env.first_contact`` of the step, the same contact the env's gait terms read)."""
+
+    name = "critic_phases"
+
+    def __init__(self, provider, truth: str = "peak", skip_s: float = 0.1):
+        if truth not in TRUTHS:
+            raise ValueError(f"truth: expected one of {TRUTHS}, got {truth!r}")
+        self.provider, self.truth, self.skip_s = provider, truth, float(skip_s)
+
+    def start(self, env, steps: int) -> None:
+        self.rows: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
+        self.step, self.skip_steps = 0, int(round(self.skip_s / env.dt))
+
+    def observe(self, env, info: StepInfo) -> None:
+        pred = self.provider(env)  # every step: the predictor's histories advance with the env
+        self.step += 1
+        if self.step <= self.skip_steps:
+            return
+        true = env.grf_max if self.truth == "peak" else env.grf_mean
+        phase = torch.where(env.first_contact > 0, 1, torch.where(env.contact, 2, 0))
+        keep = (info.alive & ~info.dones).to(pred.device)  # a world reset this step holds its fresh state
+        self.rows.append(tuple(t[keep].detach().cpu().numpy() for t in (pred, true, phase)))
+
+    def result(self) -> dict:
+        return phase_table(*(np.concatenate([r[i] for r in self.rows]) for i in range(3)))
+
+
+def phase_table(pred: np.ndarray, true: np.ndarray, phase: np.ndarray) -> dict:
+    """{phase: {"share", "true_n", "pred_n", "bias_n", "rmse_n", "true_f2_share", "pred_f2_share"}} over the foot-steps
+    (arrays of one shape: predicted and true force [N], phase codes 0/1/2), plus "all"."""
+    pred, true, phase = (np.asarray(a, dtype=np.float64).ravel() for a in (pred, true, phase))
+    if not (pred.shape == true.shape == phase.shape) or pred.size == 0:
+        raise ValueError(f"phase_table: expected equal, non-empty arrays, got {pred.shape}, {true.shape}, {phase.shape}")
+    total_true, total_pred = float(np.sum(true**2)), float(np.sum(pred**2))
+    out = {}
+    for code, name in [*enumerate(PHASES), (None, "all")]:
+        m = np.ones_like(phase, dtype=bool) if code is None else phase == code
+        if not m.any():
+            out[name] = {"share": 0.0}
+            continue
+        e = pred[m] - true[m]
+        out[name] = {"share": round(float(m.mean()), 4), "true_n": round(float(true[m].mean()), 1),
+                     "pred_n": round(float(pred[m].mean()), 1), "bias_n": round(float(e.mean()), 1),
+                     "rmse_n": round(float(np.sqrt(np.mean(e**2))), 1),
+                     "true_f2_share": round(float(np.sum(true[m] ** 2)) / max(total_true, 1e-12), 4),
+                     "pred_f2_share": round(float(np.sum(pred[m] ** 2)) / max(total_pred, 1e-12), 4)}  # fmt: skip
+    return out
+
+
+def phase_markdown(tables: dict[str, dict]) -> str:
+    """{policy: phase_table(...)} -> one Markdown table (a row per policy and phase)."""
+    lines = ["| policy | phase | share | true [N] | predicted [N] | bias [N] | RMSE [N] | true f^2 share | "
+             "predicted f^2 share |", "|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
+    for policy, table in tables.items():
+        for name in (*PHASES, "all"):
+            r = table[name]
+            if not r.get("share"):
+                continue
+            lines.append(f"| {policy} | {name} | {r['share']:.2f} | {r['true_n']:.0f} | {r['pred_n']:.0f} | "
+                         f"{r['bias_n']:+.0f} | {r['rmse_n']:.0f} | {r['true_f2_share']:.2f} | {r['pred_f2_share']:.2f} |")  # fmt: skip
+    return "\n".join(lines)
