@@ -13,7 +13,7 @@ class EpisodeLog:
 
     _LOG_KEYS = ("Episode_Termination/fall", "Episode_Termination/time_out", "Episode_Termination/non_finite",
                  "Metrics/landing_force", "Metrics/touchdown_speed", "Metrics/grf_max", "Metrics/non_finite_actions",
-                 "Metrics/impact_f2_reward", "Metrics/impact_f2_true_mean")  # fmt: skip
+                 "Metrics/impact_f2_reward", "Metrics/impact_f2_true_mean", "Metrics/impact_f2_true_peak")  # fmt: skip
 
     def _make_log(self) -> None:
         """``self._log``: {name: 0-d view} into one buffer (reward terms first), updated in place every step (a
@@ -56,3 +56,5 @@ class EpisodeLog:
         if self._impact_forces_used is not None:
             self._log["Metrics/impact_f2_reward"].copy_(torch.square(self._impact_forces_used).sum(1).mean())
         self._log["Metrics/impact_f2_true_mean"].copy_(torch.square(self.grf_mean).sum(1).mean())
+        # and of the true within-step peak (grf_max): the like-for-like truth of a landing-peak head and of the oracle
+        self._log["Metrics/impact_f2_true_peak"].copy_(torch.square(self.grf_max).sum(1).mean())

@@ -3,10 +3,18 @@ training histories (no env: the numbers are made up to sit on each side of every
 
 import json
 
+import numpy as np
 import pytest
 
-from quietwalk_warp.eval.d2 import (MAX_RMSE_RATIO, closed_loop_check, critic_exploitation, heldout_rmse_of_model,
-                                    load_history, pick_d2, sweep_markdown)  # fmt: skip
+from quietwalk_warp.eval.d2 import (
+    MAX_RMSE_RATIO,
+    closed_loop_check,
+    critic_exploitation,
+    heldout_rmse_of_model,
+    load_history,  # fmt: skip
+    pick_d2,
+    sweep_markdown,
+)
 
 FLOORS = ("concrete", "carpet", "wood", "yoga_mat")
 WALK = {"touchdowns_per_foot_per_s": 1.3, "swing_duration_s": 0.35, "swing_clearance_m": 0.08, "duty_factor": 0.6,
@@ -122,6 +130,12 @@ def test_critic_exploitation_flags_a_predicted_fall_the_truth_does_not_follow():
     assert not none["applicable"] and not none["flagged"]
     mixed = critic_exploitation([{"iteration": 1, "mean_reward": 3.0}] + _rows([6e5, 4e5], [6e5, 6e5]))
     assert mixed["rows_used"] == 2 and mixed["flagged"]
+    # a peak head is judged against the true peak where the history logs it: here the step mean fell with the
+    # prediction but the peak did not
+    rows = [{**r, "impact_f2_true_peak": tp} for r, tp in zip(_rows([6e5, 3e5], [3e5, 1.5e5]), [9e5, 9e5])]
+    peak = critic_exploitation(rows)
+    assert peak["truth"] == "impact_f2_true_peak" and peak["flagged"] and peak["true_change"] == 0.0
+    assert critic_exploitation(_rows([6e5, 3e5], [3e5, 1.5e5]))["truth"] == "impact_f2_true_mean"
 
 
 def test_closed_loop_rmse_against_held_out(tmp_path):
@@ -184,4 +198,18 @@ def test_phases_command_scores_the_shipped_critic_on_a_short_rollout(tmp_path, c
     # a walk at 1.2 m/s: both feet spend time in stance and in swing, and stance carries most of the true squares
     assert table["stance"]["share"] > 0.2 and table["swing"]["share"] > 0.1
     assert table["stance"]["true_f2_share"] > 0.5 and table["swing"]["true_n"] < 5.0
+    assert sum(report["landing_substep_histogram"]["d1_policy"]) >= 1  # a landing in the scored second
     assert main(["d2", "phases", str(MODELS / "d1_policy.pt"), "--grf-model", "c1_imu", "--seconds", "1", "--settle", "1"]) == 2
+
+
+def test_landing_substeps_counts_landings_after_a_swing_by_their_substep():
+    from quietwalk_warp.eval.critic import landing_substeps
+
+    g = np.zeros((12, 1, 2, 10))  # 12 control steps of 10 substeps, one world
+    g[5, 0, 0, 7:] = 500.0  # left foot lands at substep 7 of step 5 (50 substeps of swing before)
+    g[6:, 0, 0, :] = 400.0
+    g[8, 0, 1, 2] = 80.0  # right foot: a landing at substep 2 of step 8
+    g[8, 0, 1, 4] = 90.0  # and a flicker 2 substeps later: not a landing (no swing before it)
+    assert landing_substeps(g).tolist() == [0, 0, 1, 0, 0, 0, 0, 1, 0, 0]
+    with pytest.raises(ValueError, match="substep_grf"):
+        landing_substeps(np.zeros((3, 2, 10)))

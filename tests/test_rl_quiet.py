@@ -92,6 +92,9 @@ def test_predictor_fed_impact_reward_ignores_the_true_grf():
     torch.testing.assert_close(env.impact_reward(), before)
     env._log_contacts()
     assert float(env._log["Metrics/impact_f2_reward"]) == pytest.approx(float((forces**2).sum(1).mean()))
+    # the truths logged beside it read the true buffers (here the garbage): step mean and within-step peak
+    assert float(env._log["Metrics/impact_f2_true_peak"]) == pytest.approx(2e8)
+    assert float(env._log["Metrics/impact_f2_true_mean"]) == pytest.approx(2e8)
 
 
 @pytest.mark.slow

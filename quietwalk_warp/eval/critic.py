@@ -6,7 +6,8 @@ critic under-predicts; this module says which: swing (the foot in the air: a cri
 wrong), touchdown (the step a foot lands in, a swing foot's tap included), or stance (body-weight support). Per phase
 it reports the share of foot-steps, the mean true and predicted force, the bias and RMSE, and the phase's share of
 the penalised sum of squares, predicted and true: a phase whose predicted share is far below its true share is where
-the penalty does not reach.
+the penalty does not reach. ``landing_substeps`` says where in the control step the landings fall: a critic that reads
+the step-end state sees fewer post-impact substeps of a landing late in the step.
 """
 
 from __future__ import annotations
@@ -36,7 +37,7 @@ class CriticPhaseObserver:
 
     def start(self, env, steps: int) -> None:
         self.rows: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
-        self.step, self.skip_steps = 0, int(round(self.skip_s / env.dt))
+        self.step, self.skip_steps = 0, round(self.skip_s / env.dt)
 
     def observe(self, env, info: StepInfo) -> None:
         pred = self.provider(env)  # every step: the predictor's histories advance with the env
@@ -76,8 +77,8 @@ def phase_table(pred: np.ndarray, true: np.ndarray, phase: np.ndarray) -> dict:
 
 def phase_markdown(tables: dict[str, dict]) -> str:
     """{policy: phase_table(...)} -> one Markdown table (a row per policy and phase)."""
-    lines = ["| policy | phase | share | true [N] | predicted [N] | bias [N] | RMSE [N] | true f^2 share | "
-             "predicted f^2 share |", "|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
+    lines = [("| policy | phase | share | true [N] | predicted [N] | bias [N] | RMSE [N] | true f^2 share | "
+              "predicted f^2 share |"), "|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
     for policy, table in tables.items():
         for name in (*PHASES, "all"):
             r = table[name]
@@ -86,3 +87,24 @@ def phase_markdown(tables: dict[str, dict]) -> str:
             lines.append(f"| {policy} | {name} | {r['share']:.2f} | {r['true_n']:.0f} | {r['pred_n']:.0f} | "
                          f"{r['bias_n']:+.0f} | {r['rmse_n']:.0f} | {r['true_f2_share']:.2f} | {r['pred_f2_share']:.2f} |")  # fmt: skip
     return "\n".join(lines)
+
+
+def landing_substeps(substep_grf: np.ndarray, *, threshold_n: float = 1.0, min_swing_substeps: int = 20) -> np.ndarray:
+    """Histogram (S,) of the substep within its control step (0 = the first of S) at which each landing's contact
+    begins, from the 500 Hz forces ``substep_grf`` (T, N, 2, S) [N] (``SubstepObserver.result()``): a landing is a
+    force rising above ``threshold_n`` after at least ``min_swing_substeps`` substeps without contact (taps and
+    flickers within a stance are not landings)."""
+    g = np.asarray(substep_grf)
+    if g.ndim != 4:
+        raise ValueError(f"substep_grf: expected (T, N, 2, S), got shape {g.shape}")
+    steps, worlds, feet, sub = g.shape
+    contact = (g > threshold_n).transpose(1, 2, 0, 3).reshape(worlds * feet, steps * sub)
+    hist = np.zeros(sub, dtype=int)
+    for row in contact:
+        onsets = np.flatnonzero(row[1:] & ~row[:-1]) + 1
+        # swing before each onset: no contact in the min_swing_substeps before it
+        before = np.concatenate([[0], np.cumsum(row)])
+        quiet = before[onsets] - before[np.maximum(onsets - min_swing_substeps, 0)] == 0
+        quiet &= onsets >= min_swing_substeps
+        np.add.at(hist, onsets[quiet] % sub, 1)
+    return hist

@@ -142,7 +142,8 @@ def critic_exploitation(history: list[dict], *, window: int | None = None, min_d
                         follow: float = 0.5) -> dict:  # fmt: skip
     """Did the policy lower its critic's force but not the true one? From training history rows (``Trainer.history``,
     one per checkpoint) holding ``impact_f2_reward`` (f_L^2 + f_R^2 [N^2], world mean, of the forces the impact term
-    penalised: the frozen predictor's) and ``impact_f2_true_mean`` (the same of the true step-mean force).
+    penalised: the frozen predictor's) and the same of the truth: ``impact_f2_true_peak`` (the within-step peak, what
+    a landing-peak head predicts) where the rows hold it, else ``impact_f2_true_mean`` (the step-mean force).
 
     The first and last ``window`` rows (default a fifth of the usable rows, at least one) are averaged; a change is
     late / early - 1. Flagged when the predicted term fell by at least ``min_drop`` while the true one fell by less
@@ -151,10 +152,12 @@ def critic_exploitation(history: list[dict], *, window: int | None = None, min_d
 
     Returns:
         {"applicable", "flagged", "predicted_change", "true_change", "ratio_early", "ratio_late" (predicted / true),
-        "iterations": [first, last], "rows_used", "why"}.
+        "iterations": [first, last], "rows_used", "truth" (the history key compared), "why"}.
     """
+    truth = "impact_f2_true_peak" if all(r.get("impact_f2_true_peak") for r in history) else "impact_f2_true_mean"
+
     def usable(r: dict) -> bool:
-        p, t = r.get("impact_f2_reward"), r.get("impact_f2_true_mean")
+        p, t = r.get("impact_f2_reward"), r.get(truth)
         return p is not None and t is not None and math.isfinite(p) and math.isfinite(t) and p > 0 and t > 0
 
     rows = [r for r in history if usable(r)]
@@ -165,7 +168,7 @@ def critic_exploitation(history: list[dict], *, window: int | None = None, min_d
     avg = lambda part, key: float(np.mean([r[key] for r in part]))  # noqa: E731
     early, late = rows[:k], rows[-k:]
     p0, p1 = avg(early, "impact_f2_reward"), avg(late, "impact_f2_reward")
-    t0, t1 = avg(early, "impact_f2_true_mean"), avg(late, "impact_f2_true_mean")
+    t0, t1 = avg(early, truth), avg(late, truth)
     dp, dt = p1 / p0 - 1.0, t1 / t0 - 1.0
     flagged = dp <= -min_drop and dt > follow * dp
     if flagged:
@@ -179,7 +182,7 @@ def critic_exploitation(history: list[dict], *, window: int | None = None, min_d
     return {"applicable": True, "flagged": bool(flagged), "predicted_change": dp, "true_change": dt,
             "ratio_early": p0 / t0, "ratio_late": p1 / t1,
             "iterations": [rows[0].get("iteration"), rows[-1].get("iteration")], "rows_used": len(rows),
-            "window": k, "why": why}  # fmt: skip
+            "window": k, "truth": truth, "why": why}  # fmt: skip
 
 
 def load_history(path: str | Path) -> tuple[list[dict], str | None]:
@@ -315,23 +318,30 @@ def _run_phases(args) -> int:
     from ..models import grf_model_path
     from ..policies import load_policy
     from .cells import Cell, run_cells
-    from .critic import CriticPhaseObserver, phase_markdown
+    from .critic import CriticPhaseObserver, landing_substeps, phase_markdown
 
     if args.trials < 1 or args.seconds <= args.settle:
         raise ValueError(f"--trials >= 1 and --seconds > --settle expected, got {args.trials}, {args.seconds}")
     predictor = GRFPredictor.from_checkpoint(grf_model_path(args.grf_model), args.device, output=args.output)
     truth = args.truth or ("peak" if args.output == "peak" else "mean")
     cells = [Cell(f"{fw}/{fl}", tuple(args.command), fw, fl) for fw in args.footwear for fl in args.floors]
-    tables = {}
+    tables, landings = {}, {}
     for path in args.policies:
         policy = load_policy(path, args.device)
         observer = CriticPhaseObserver(predictor.grf_provider(), truth=truth, skip_s=args.settle)
-        run_cells(policy, cells, trials=args.trials, seconds=args.seconds, settle_s=args.settle, device=args.device,
-                  seed=args.seed, observers=(observer,))  # fmt: skip
+        run = run_cells(policy, cells, trials=args.trials, seconds=args.seconds, settle_s=args.settle,
+                        device=args.device, seed=args.seed, observers=(observer,),
+                        env_overrides={"record_substeps": True})  # fmt: skip
         tables[policy.name] = observer.result()
+        steps = run.substeps["substep_grf"]
+        skip = round(args.settle / (run.substeps["sim_dt"] * steps.shape[-1]))
+        landings[policy.name] = landing_substeps(steps[skip:]).tolist()
     report = {"grf_model": args.grf_model, "output": args.output, "truth": truth, "command": list(args.command),
-              "cells": [c.name for c in cells], "trials": args.trials, "seconds": args.seconds, "phases": tables}
-    _emit(report, args.json, phase_markdown(tables))
+              "cells": [c.name for c in cells], "trials": args.trials, "seconds": args.seconds, "phases": tables,
+              "landing_substep_histogram": landings}  # fmt: skip
+    text = phase_markdown(tables) + "\n\nlandings per substep of the control step (0 = first):\n" + "\n".join(
+        f"  {name}: {hist}" for name, hist in landings.items())
+    _emit(report, args.json, text)
     return 0
 
 
