@@ -69,7 +69,9 @@ def noise_by_floor(result: dict, path: str | Path, *, footwear: str = "barefoot"
             m, sd = np.array([v[0] for v in vals]), np.array([v[1] for v in vals])
             xs = x + (i - (len(pols) - 1) / 2) * width
             bars = ax.bar(xs, m, width, yerr=sd, capsize=3, label=name)
-            ax.bar_label(bars, labels=["" if not np.isfinite(v) else f"{v:.1f}" for v in m], fontsize=7, padding=2)
+            # beyond three policies the values stand upright (side by side they overlap their neighbours')
+            ax.bar_label(bars, labels=["" if not np.isfinite(v) else f"{v:.1f}" for v in m], padding=2,
+                         fontsize=7 if len(pols) <= 3 else 6, rotation=0 if len(pols) <= 3 else 90)  # fmt: skip
             for xi, f in zip(xs, floors):
                 if _fell(st, f"{footwear}/{f}"):
                     ax.annotate("fell", (xi, 0), xycoords=("data", "axes fraction"), xytext=(0, 4),
@@ -84,9 +86,14 @@ def noise_by_floor(result: dict, path: str | Path, *, footwear: str = "barefoot"
         else:
             ax.set_ylim(0.0, 100.0)
         ax.grid(axis="y", alpha=0.3)
-        ax.legend(title="policy", fontsize=8)
+        ax.margins(y=0.12)  # headroom for the upright labels
+    # one legend below both panels: inside an axis it covered the bars of a quiet floor
+    handles, labels = axes[0].get_legend_handles_labels()
+    fig.legend(handles, labels, title="policy", fontsize=8, loc="upper center", bbox_to_anchor=(0.5, 0.0),
+               ncol=min(len(pols), 7))  # fmt: skip
     fig.suptitle(f"Simulated footstep noise at 1.2 m/s (relative levels, uncalibrated); bars: mean over the trials "
                  f"that did not fall ({_trials(result)} per cell), error bars: std", fontsize=10)  # fmt: skip
+    fig.tight_layout()
     return _save(fig, Path(path))
 
 
