@@ -274,3 +274,29 @@ def test_train_feeds_the_predictors_peak_where_it_has_the_head(tmp_path, capsys)
     assert main([*base, "--grf-output", "peak", "--run-dir", str(tmp_path / "b")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "peak_head" in err[0]
+
+
+def test_pessimistic_critic_is_the_members_mean_plus_kappa_std():
+    from quietwalk_warp.grf.predictor import pessimistic_provider
+
+    a, b, c = (torch.tensor([[300.0, 100.0]]), torch.tensor([[500.0, 100.0]]), torch.tensor([[400.0, 100.0]]))
+    critic = pessimistic_provider([lambda e: a, lambda e: b, lambda e: c], kappa=2.0)
+    # members 300 / 500 / 400 N: mean 400, unbiased std 100 -> 600; where they agree (100 N) the mean alone
+    torch.testing.assert_close(critic(None), torch.tensor([[600.0, 100.0]]))
+    torch.testing.assert_close(pessimistic_provider([lambda e: a, lambda e: b], kappa=0.0)(None), (a + b) / 2)
+    with pytest.raises(ValueError, match="2 members"):
+        pessimistic_provider([lambda e: a])
+    with pytest.raises(ValueError, match="kappa"):
+        pessimistic_provider([lambda e: a, lambda e: b], kappa=-1.0)
+
+
+def test_train_takes_several_predictors_as_one_critic(tmp_path, capsys):
+    from quietwalk_warp.cli import main
+
+    base = ["train", "--preset", "tiny", "--device", "cpu", "--num-envs", "2", "--run-dir", str(tmp_path), "--dry-run"]
+    assert main([*base, "--grf-predictor", "c1", "c1_imu", "--grf-kappa", "0.5"]) == 0
+    assert "c1 + c1_imu (mean + 0.5 std) (peak force)" in capsys.readouterr().err
+    # c1_tau has no landing-peak head: mixed heads need --grf-output mean
+    assert main([*base, "--grf-predictor", "c1", "c1_tau"]) == 2
+    assert "landing-peak head" in capsys.readouterr().err
+    assert main([*base, "--grf-predictor", "c1", "c1_tau", "--grf-output", "mean"]) == 0

@@ -21,7 +21,9 @@ Plugging into the env: ``G1Env(cfg, grf_provider=predictor.grf_provider())``.
 
 from __future__ import annotations
 
+import math
 import warnings
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import torch
@@ -194,3 +196,25 @@ class GRFPredictor:
             return self.predict(buf)
 
         return provide
+
+
+def pessimistic_provider(providers: Sequence[Callable], kappa: float = 1.0) -> Callable:
+    """One critic from several frozen ones: ``env -> mean + kappa * std`` over the members' forces (N, 2) [N] (the
+    unbiased std over M >= 2 members). A policy that finds states where one member under-predicts meets the others'
+    disagreement there, which the penalty then prices (an upper confidence bound on the force, the pessimism of
+    model-based RL against model exploitation); ``kappa`` = 0 is the plain ensemble mean.
+
+    Raises:
+        ValueError: fewer than two members, or ``kappa`` negative or not finite.
+    """
+    providers = list(providers)
+    if len(providers) < 2:
+        raise ValueError(f"pessimistic_provider: needs >= 2 members, got {len(providers)}")
+    if not (math.isfinite(kappa) and kappa >= 0):
+        raise ValueError(f"pessimistic_provider: kappa must be finite and >= 0, got {kappa}")
+
+    def provide(env) -> torch.Tensor:
+        forces = torch.stack([p(env) for p in providers])  # (M, N, 2)
+        return forces.mean(0) + float(kappa) * forces.std(0)
+
+    return provide

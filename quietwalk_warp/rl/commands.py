@@ -63,6 +63,29 @@ def _train(args) -> int:
         raise
 
 
+def _grf_provider(args, device: str):
+    """The frozen critic of the impact term: one predictor, or several as one pessimistic critic (their mean +
+    ``--grf-kappa`` x their std, ``grf.predictor.pessimistic_provider``)."""
+    from ..grf.predictor import GRFPredictor, pessimistic_provider
+    from ..grf.train import load_checkpoint as load_grf_checkpoint
+    from ..models import grf_model_path
+
+    names = list(args.grf_predictor)
+    models = [load_grf_checkpoint(grf_model_path(name), device)[0] for name in names]
+    # the oracle penalises the 500 Hz peak (grf_max): a model with the landing-peak head feeds its peak, so that
+    # D2 and D2-oracle differ in force sensing only; a step-mean model feeds the step mean (the paper's)
+    outputs = {args.grf_output if args.grf_output != "auto" else ("peak" if m.config.peak_head else "mean")
+               for m in models}  # fmt: skip
+    if len(outputs) > 1:
+        raise ValueError(f"--grf-predictor {' '.join(names)}: some have the landing-peak head and some not; pass "
+                         "--grf-output mean (every model has the step mean)")  # fmt: skip
+    output = outputs.pop()
+    providers = [GRFPredictor(m, compile=_grf_compile(args, device), output=output).grf_provider() for m in models]
+    how = f"{names[0]}" if len(names) == 1 else f"{' + '.join(names)} (mean + {args.grf_kappa:g} std)"
+    print(f"impact term fed by {how} ({output} force)", file=sys.stderr)  # stdout: --dry-run JSON
+    return providers[0] if len(providers) == 1 else pessimistic_provider(providers, args.grf_kappa)
+
+
 def _train_in(args, run_dir: Path) -> int:
     from ..devices import resolve_device
     from ..io import finite_json
@@ -105,17 +128,7 @@ def _train_in(args, run_dir: Path) -> int:
                          "--grf-predictor (c1, c1_imu or a checkpoint), or use g1-quiet-oracle for the ground truth")
     grf_provider = None
     if args.grf_predictor:
-        from ..grf.predictor import GRFPredictor
-        from ..grf.train import load_checkpoint as load_grf_checkpoint
-        from ..models import grf_model_path
-
-        model, _ = load_grf_checkpoint(grf_model_path(args.grf_predictor), cfg.env.device)
-        # the oracle penalises the 500 Hz peak (grf_max): a model with the landing-peak head feeds its peak, so that
-        # D2 and D2-oracle differ in force sensing only; a step-mean model feeds the step mean (the paper's)
-        output = args.grf_output if args.grf_output != "auto" else ("peak" if model.config.peak_head else "mean")
-        predictor = GRFPredictor(model, compile=_grf_compile(args, cfg.env.device), output=output)
-        print(f"impact term fed by {args.grf_predictor} ({output} force)", file=sys.stderr)  # stdout: --dry-run JSON
-        grf_provider = predictor.grf_provider()  # the env's histories in the layout the model reads
+        grf_provider = _grf_provider(args, cfg.env.device)
     if args.dry_run:
         from .distributed import rank_info
 
@@ -198,9 +211,11 @@ def register(sub) -> None:
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override a config field, e.g. --set ppo.learning_rate=5e-4 "
                    "--set env.rewards.weights.foot_slip=-0.5 (alpha: --alpha)")
-    p.add_argument("--grf-predictor", default=None,
-                   help="frozen GRF PINN feeding the impact reward: a checkpoint path or a shipped model "
-                   "(c1, c1_tau, c1_imu)")
+    p.add_argument("--grf-predictor", nargs="+", default=None, metavar="MODEL",
+                   help="frozen GRF PINN(s) feeding the impact reward: checkpoint paths or shipped models "
+                   "(c1, c1_tau, c1_imu); several: one pessimistic critic, their mean + --grf-kappa x their std")
+    p.add_argument("--grf-kappa", type=float, default=1.0,
+                   help="weight of the members' std in a critic of several --grf-predictor models (default 1)")
     p.add_argument("--grf-output", choices=("auto", "mean", "peak"), default="auto",
                    help="the predictor's force the impact term penalises: its landing-peak head's within-step peak "
                    "(what g1-quiet-oracle penalises, from the true 500 Hz force) or the step mean (the paper's); "
