@@ -68,6 +68,24 @@ def test_compact_checkpoint_resumes(trained, tmp_path):
     t2.train(1)
 
 
+def test_actor_checkpoint_rolls_out_as_the_full_one(tmp_path):
+    """The ~1 MB policy-only checkpoint of the shipped D1's: half the size of its TorchScript export, the same
+    actions within half precision, and the policy loader reads it as a checkpoint."""
+    from pathlib import Path
+
+    from quietwalk_warp.policies import load_policy
+    from quietwalk_warp.rl.train import actor_checkpoint
+
+    src = Path(__file__).resolve().parents[1] / "checkpoints" / "g1-flat" / "checkpoint.pt"
+    small = actor_checkpoint(read_checkpoint(src))
+    assert set(small["alg"]) == {"actor_state_dict"} and small["iteration"] == read_checkpoint(src)["iteration"]
+    torch.save(small, tmp_path / "actor.pt")
+    assert (tmp_path / "actor.pt").stat().st_size < 1.2e6
+    full, half = load_policy(src), load_policy(tmp_path / "actor.pt")
+    obs = torch.randn(16, full.layout["obs"]["size"], generator=torch.Generator().manual_seed(0))
+    torch.testing.assert_close(half(obs), full(obs), rtol=0.0, atol=0.02)
+
+
 def test_bad_checkpoints_give_clear_errors(trained, tmp_path):
     t, run, _ = trained
     bad = tmp_path / "bad.pt"

@@ -87,6 +87,16 @@ def compact_checkpoint(ckpt: dict) -> dict:
     return out
 
 
+def actor_checkpoint(ckpt: dict, dtype: torch.dtype = torch.float16) -> dict:
+    """The policy of a checkpoint and its record, ~1 MB at the D1 network sizes (a compact one is ~7.6 MB): the actor's
+    weights in ``dtype`` (``load_policy`` casts them back to float32), train config, iteration, git, curriculum and
+    history; no critic, optimiser or env state, so it rolls out (eval, collect) but does not resume or warm-start."""
+    actor = ckpt["alg"]["actor_state_dict"]
+    out = {k: v for k, v in ckpt.items() if k not in ("alg", "env_state", "rng")}
+    out["alg"] = {"actor_state_dict": {k: v.to(dtype) if v.is_floating_point() else v for k, v in actor.items()}}
+    return out
+
+
 class Trainer:
     """Env + OnPolicyRunner + curriculum + checkpoints."""
 
