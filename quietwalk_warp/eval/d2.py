@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from .gait import judge_gait
+from .suite import describe_gait_failures
 
 MAX_TRACKING_RATIO = 1.1
 """D2's velocity error may be at most this many times D1's (the issue's tracking target)."""
@@ -65,7 +66,9 @@ def policy_row(result: dict, policy: str, *, footwear: str | None = "barefoot",
     for name, stats in cells.items():
         summary = {k: _mean(stats, k) for k in stats}
         judged = judge_gait(summary, standing=False)
-        gait_failed += [f"{name}: {k}" for k, ok in judged["checks"].items() if not ok]
+        # each failure with its value and the range it missed ("torso_tilt_rms_rad 0.103 outside 0-0.1")
+        gait_failed += [f"{name}: {describe_gait_failures({'gait': summary, 'judged': {'gait_failed': [k]}})}"
+                        for k, ok in judged["checks"].items() if not ok]  # fmt: skip
     mean = lambda key: _nanmean([_mean(s, key) for s in cells.values()])  # noqa: E731
     return {"impact": mean(metric), "velocity_error_m_s": mean("mean_velocity_error_m_s"), "fall_rate": mean("fall_rate"),
             "gait_pass": not gait_failed, "gait_failed": gait_failed, "cells": sorted(cells)}  # fmt: skip
