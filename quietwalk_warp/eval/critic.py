@@ -24,9 +24,9 @@ head's label, what D2's impact term penalises) or ``mean`` (``env.grf_mean``: th
 
 
 class CriticPhaseObserver:
-    """Records, after the first ``skip_s`` seconds (the histories fill, the standing start), per step and foot of every live world: ``provider(env)`` (N, 2) [N], the truth
-    (``truth``: "peak" or "mean") and the phase (0 swing, 1 touchdown, 2 stance; ``env.contact`` and
-    ``env.first_contact`` of the step, the same contact the env's gait terms read)."""
+    """Records, after the first ``skip_s`` seconds (the histories fill, the standing start), per step and foot of
+    every live world: ``provider(env)`` (N, 2) [N], the truth (``truth``: "peak" or "mean") and the phase (0 swing,
+    1 touchdown, 2 stance; ``env.contact`` and ``env.first_contact`` of the step, the contact the gait terms read)."""
 
     name = "critic_phases"
 
@@ -50,6 +50,8 @@ class CriticPhaseObserver:
         self.rows.append(tuple(t[keep].detach().cpu().numpy() for t in (pred, true, phase)))
 
     def result(self) -> dict:
+        if not self.rows:
+            raise ValueError(f"critic phases: no step observed after the first {self.skip_s:g} s")
         return phase_table(*(np.concatenate([r[i] for r in self.rows]) for i in range(3)))
 
 
