@@ -52,10 +52,17 @@ PY
 case "$mode" in
   check)
     python -c "import warp, newton, mujoco, mujoco_warp, torch; print('warp', warp.__version__, 'newton', newton.__version__, 'mujoco', mujoco.__version__, 'torch', torch.__version__, torch.version.cuda)"
-    timeout "${TEST_TIMEOUT:-200}" python -m pytest -q -p no:cacheprovider -k "cuda and not cpu_equals and not cpu_device" \
-      tests/test_env.py tests/test_kernels_dls.py tests/test_kernels_contact_jacobian.py tests/test_kernels_impact.py \
-      tests/test_kernels_capture.py tests/test_grf_train.py tests/test_env_step_graph.py tests/test_grf_closed_form.py tests/test_kernels_foot_contact.py \
-      tests/test_kernels_lowest_point.py 2>&1 | tee "$OUT/cuda_tests.txt" | tail -25
+    # one pytest process per file: a CUDA fault (a sticky "illegal memory access") fails only its own file's tests,
+    # not every test after it, so the summary names the file it came from
+    : > "$OUT/cuda_tests.txt"
+    for f in tests/test_env.py tests/test_kernels_dls.py tests/test_kernels_contact_jacobian.py tests/test_kernels_impact.py \
+      tests/test_kernels_capture.py tests/test_grf_train.py tests/test_env_step_graph.py tests/test_grf_closed_form.py \
+      tests/test_kernels_foot_contact.py tests/test_kernels_lowest_point.py; do
+      echo "== $f" >> "$OUT/cuda_tests.txt"
+      timeout "${TEST_TIMEOUT:-120}" python -m pytest -q -p no:cacheprovider -k "cuda and not cpu_equals and not cpu_device" \
+        "$f" 2>&1 | grep -v "^Warp CUDA error" >> "$OUT/cuda_tests.txt"
+    done
+    grep -E "^== |passed|failed|^FAILED|^ERROR" "$OUT/cuda_tests.txt" | tail -40
     ;;
   first)
     # call 1 of 2 (a fresh machine costs minutes to stage): the CUDA tests, and
