@@ -62,7 +62,7 @@ case "$mode" in
       timeout "${TEST_TIMEOUT:-120}" python -m pytest -q -p no:cacheprovider -k "cuda and not cpu_equals and not cpu_device" \
         "$f" 2>&1 | grep -v "^Warp CUDA error" >> "$OUT/cuda_tests.txt"
     done
-    grep -E "^== |passed|failed|^FAILED|^ERROR" "$OUT/cuda_tests.txt" | tail -40
+    grep -E "^== |passed|failed|deselected|error|^FAILED|^ERROR" "$OUT/cuda_tests.txt" | tail -40
     ;;
   first)
     # call 1 of 2 (a fresh machine costs minutes to stage): the CUDA tests, and
