@@ -199,6 +199,7 @@ def test_phases_command_scores_the_shipped_critic_on_a_short_rollout(tmp_path, c
     assert table["stance"]["share"] > 0.2 and table["swing"]["share"] > 0.1
     assert table["stance"]["true_f2_share"] > 0.5 and table["swing"]["true_n"] < 5.0
     assert sum(report["landing_substep_histogram"]["d1_policy"]) >= 1  # a landing in the scored second
+    assert 0.5 < report["landing_impulse_per_speed"]["d1_policy"]["median_kg"] < 20.0
     assert main(["d2", "phases", str(MODELS / "d1_policy.pt"), "--grf-model", "c1_imu", "--seconds", "1", "--settle", "1"]) == 2
 
 
@@ -213,3 +214,25 @@ def test_landing_substeps_counts_landings_after_a_swing_by_their_substep():
     assert landing_substeps(g).tolist() == [0, 0, 1, 0, 0, 0, 0, 1, 0, 0]
     with pytest.raises(ValueError, match="substep_grf"):
         landing_substeps(np.zeros((3, 2, 10)))
+
+
+def test_landing_impulse_per_speed_is_the_struck_mass_of_a_rigid_collision():
+    from quietwalk_warp.eval.critic import landing_impulse_per_speed
+
+    dt, g = 0.002, np.zeros((12, 1, 2, 10))
+    z = np.full_like(g, 0.05)
+    # left foot: falls at 1 m/s (2 mm per substep) onto the floor at substep 7 of step 5, then 3 substeps of
+    # 500 / 250 / 250 N: 2 N s / 1 m/s = 2 kg
+    t = np.arange(120) * dt
+    z[:, 0, 0, :] = np.clip(1.0 * (t[57] - t), 0.0, 0.05).reshape(12, 10)  # the floor at substep 57
+    flat = np.zeros(120)
+    flat[57:60] = [500.0, 250.0, 250.0]
+    flat[60:] = 300.0
+    g[:, 0, 0, :] = flat.reshape(12, 10)
+    m = landing_impulse_per_speed(g, z, dt)
+    assert m.shape == (1,) and m[0] == pytest.approx(2.0, rel=1e-6)
+    # the same force set down slowly (0.01 m/s): not a strike, left out
+    z[:, 0, 0, :] = np.clip(0.01 * (t[57] - t), 0.0, 0.05).reshape(12, 10)
+    assert landing_impulse_per_speed(g, z, dt).shape == (0,)
+    with pytest.raises(ValueError, match="equal shapes"):
+        landing_impulse_per_speed(g, z[:6], dt)

@@ -91,6 +91,36 @@ def phase_markdown(tables: dict[str, dict]) -> str:
     return "\n".join(lines)
 
 
+def _landing_onsets(contact: np.ndarray, min_swing_substeps: int) -> np.ndarray:
+    """Indices in one foot's 500 Hz contact series (bool (K,)) where a contact begins after at least
+    ``min_swing_substeps`` substeps without one."""
+    onsets = np.flatnonzero(contact[1:] & ~contact[:-1]) + 1
+    before = np.concatenate([[0], np.cumsum(contact)])
+    quiet = before[onsets] - before[np.maximum(onsets - min_swing_substeps, 0)] == 0
+    return onsets[quiet & (onsets >= min_swing_substeps)]
+
+
+def landing_impulse_per_speed(substep_grf: np.ndarray, substep_z: np.ndarray, sim_dt: float, *, substeps: int = 3,
+                              threshold_n: float = 1.0, min_swing_substeps: int = 20,
+                              min_speed_mps: float = 0.05) -> np.ndarray:  # fmt: skip
+    """(L,) [kg] per landing: the force impulse of its first ``substeps`` contact substeps [N s] over the striking
+    speed [m/s] (the lowest point's descent over the substep before contact), from ``SubstepObserver.result()``'s
+    ``substep_grf`` [N] and ``substep_sole_z`` [m] (T, N, 2, S). For a rigid collision it is the mass that met the
+    floor; at 500 Hz it also holds the start of the body-weight loading, so it compares policies, not absolutes.
+    Landings slower than ``min_speed_mps`` are left out (a foot set down, not struck)."""
+    g, z = np.asarray(substep_grf), np.asarray(substep_z)
+    if g.ndim != 4 or g.shape != z.shape:
+        raise ValueError(f"substep_grf, substep_z: expected equal shapes (T, N, 2, S), got {g.shape} and {z.shape}")
+    rows = lambda a: a.transpose(1, 2, 0, 3).reshape(-1, a.shape[0] * a.shape[3])  # noqa: E731
+    out = []
+    for force, height in zip(rows(g), rows(z)):
+        for i in _landing_onsets(force > threshold_n, min_swing_substeps):
+            speed = (height[i - 2] - height[i - 1]) / sim_dt
+            if speed >= min_speed_mps and i + substeps <= force.shape[0]:
+                out.append(float(force[i : i + substeps].sum()) * sim_dt / speed)
+    return np.asarray(out)
+
+
 def landing_substeps(substep_grf: np.ndarray, *, threshold_n: float = 1.0, min_swing_substeps: int = 20) -> np.ndarray:
     """Histogram (S,) of the substep within its control step (0 = the first of S) at which each landing's contact
     begins, from the 500 Hz forces ``substep_grf`` (T, N, 2, S) [N] (``SubstepObserver.result()``): a landing is a
@@ -103,10 +133,5 @@ def landing_substeps(substep_grf: np.ndarray, *, threshold_n: float = 1.0, min_s
     contact = (g > threshold_n).transpose(1, 2, 0, 3).reshape(worlds * feet, steps * sub)
     hist = np.zeros(sub, dtype=int)
     for row in contact:
-        onsets = np.flatnonzero(row[1:] & ~row[:-1]) + 1
-        # swing before each onset: no contact in the min_swing_substeps before it
-        before = np.concatenate([[0], np.cumsum(row)])
-        quiet = before[onsets] - before[np.maximum(onsets - min_swing_substeps, 0)] == 0
-        quiet &= onsets >= min_swing_substeps
-        np.add.at(hist, onsets[quiet] % sub, 1)
+        np.add.at(hist, _landing_onsets(row, min_swing_substeps) % sub, 1)
     return hist

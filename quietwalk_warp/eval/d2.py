@@ -321,14 +321,14 @@ def _run_phases(args) -> int:
     from ..models import grf_model_path
     from ..policies import load_policy
     from .cells import Cell, run_cells
-    from .critic import CriticPhaseObserver, landing_substeps, phase_markdown
+    from .critic import CriticPhaseObserver, landing_impulse_per_speed, landing_substeps, phase_markdown
 
     if args.trials < 1 or args.seconds <= args.settle:
         raise ValueError(f"--trials >= 1 and --seconds > --settle expected, got {args.trials}, {args.seconds}")
     predictor = GRFPredictor.from_checkpoint(grf_model_path(args.grf_model), args.device, output=args.output)
     truth = args.truth or ("peak" if args.output == "peak" else "mean")
     cells = [Cell(f"{fw}/{fl}", tuple(args.command), fw, fl) for fw in args.footwear for fl in args.floors]
-    tables, landings = {}, {}
+    tables, landings, masses = {}, {}, {}
     for path in args.policies:
         policy = load_policy(path, args.device)
         observer = CriticPhaseObserver(predictor.grf_provider(), truth=truth, skip_s=args.settle)
@@ -339,11 +339,14 @@ def _run_phases(args) -> int:
         steps = run.substeps["substep_grf"]
         skip = round(args.settle / (run.substeps["sim_dt"] * steps.shape[-1]))
         landings[policy.name] = landing_substeps(steps[skip:]).tolist()
+        m = landing_impulse_per_speed(steps[skip:], run.substeps["substep_sole_z"][skip:], run.substeps["sim_dt"])
+        masses[policy.name] = {"median_kg": round(float(np.median(m)), 2) if m.size else None, "landings": int(m.size)}
     report = {"grf_model": args.grf_model, "output": args.output, "truth": truth, "command": list(args.command),
               "cells": [c.name for c in cells], "trials": args.trials, "seconds": args.seconds, "phases": tables,
-              "landing_substep_histogram": landings}  # fmt: skip
-    text = phase_markdown(tables) + "\n\nlandings per substep of the control step (0 = first):\n" + "\n".join(
-        f"  {name}: {hist}" for name, hist in landings.items())
+              "landing_substep_histogram": landings, "landing_impulse_per_speed": masses}  # fmt: skip
+    text = phase_markdown(tables) + "\n\nlandings per substep of the control step (0 = first); the first 3 contact " \
+        "substeps' impulse over the striking speed (median):\n" + "\n".join(
+            f"  {name}: {hist}; {masses[name]['median_kg']} kg" for name, hist in landings.items())  # fmt: skip
     _emit(report, args.json, text)
     return 0
 
