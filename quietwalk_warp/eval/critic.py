@@ -111,9 +111,11 @@ def landing_impulse_per_speed(substep_grf: np.ndarray, substep_z: np.ndarray, si
     g, z = np.asarray(substep_grf), np.asarray(substep_z)
     if g.ndim != 4 or g.shape != z.shape:
         raise ValueError(f"substep_grf, substep_z: expected equal shapes (T, N, 2, S), got {g.shape} and {z.shape}")
-    rows = lambda a: a.transpose(1, 2, 0, 3).reshape(-1, a.shape[0] * a.shape[3])  # noqa: E731
+    def per_foot(a: np.ndarray) -> np.ndarray:  # (T, N, 2, S) -> (N * 2, T * S): one 500 Hz series per foot
+        return a.transpose(1, 2, 0, 3).reshape(-1, a.shape[0] * a.shape[3])
+
     out = []
-    for force, height in zip(rows(g), rows(z)):
+    for force, height in zip(per_foot(g), per_foot(z)):
         for i in _landing_onsets(force > threshold_n, min_swing_substeps):
             speed = (height[i - 2] - height[i - 1]) / sim_dt
             if speed >= min_speed_mps and i + substeps <= force.shape[0]:
