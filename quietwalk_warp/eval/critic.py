@@ -91,6 +91,11 @@ def phase_markdown(tables: dict[str, dict]) -> str:
     return "\n".join(lines)
 
 
+def _per_foot(a: np.ndarray) -> np.ndarray:
+    """(T, N, 2, S) substep arrays -> (N * 2, T * S): one 500 Hz series per foot of every world."""
+    return a.transpose(1, 2, 0, 3).reshape(-1, a.shape[0] * a.shape[3])
+
+
 def _landing_onsets(contact: np.ndarray, min_swing_substeps: int) -> np.ndarray:
     """Indices in one foot's 500 Hz contact series (bool (K,)) where a contact begins after at least
     ``min_swing_substeps`` substeps without one."""
@@ -111,11 +116,8 @@ def landing_impulse_per_speed(substep_grf: np.ndarray, substep_z: np.ndarray, si
     g, z = np.asarray(substep_grf), np.asarray(substep_z)
     if g.ndim != 4 or g.shape != z.shape:
         raise ValueError(f"substep_grf, substep_z: expected equal shapes (T, N, 2, S), got {g.shape} and {z.shape}")
-    def per_foot(a: np.ndarray) -> np.ndarray:  # (T, N, 2, S) -> (N * 2, T * S): one 500 Hz series per foot
-        return a.transpose(1, 2, 0, 3).reshape(-1, a.shape[0] * a.shape[3])
-
     out = []
-    for force, height in zip(per_foot(g), per_foot(z)):
+    for force, height in zip(_per_foot(g), _per_foot(z)):
         for i in _landing_onsets(force > threshold_n, min_swing_substeps):
             speed = (height[i - 2] - height[i - 1]) / sim_dt
             if speed >= min_speed_mps and i + substeps <= force.shape[0]:
@@ -131,9 +133,8 @@ def landing_substeps(substep_grf: np.ndarray, *, threshold_n: float = 1.0, min_s
     g = np.asarray(substep_grf)
     if g.ndim != 4:
         raise ValueError(f"substep_grf: expected (T, N, 2, S), got shape {g.shape}")
-    steps, worlds, feet, sub = g.shape
-    contact = (g > threshold_n).transpose(1, 2, 0, 3).reshape(worlds * feet, steps * sub)
+    sub = g.shape[-1]
     hist = np.zeros(sub, dtype=int)
-    for row in contact:
+    for row in _per_foot(g > threshold_n):
         np.add.at(hist, _landing_onsets(row, min_swing_substeps) % sub, 1)
     return hist
