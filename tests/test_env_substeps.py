@@ -73,6 +73,11 @@ def test_touchdown_windows_match_the_envs_substep_forces(mode):
     assert np.all(np.abs(speed - v_fall) < 0.35 * v_fall), (speed, v_fall)
     assert np.all(impulse > 0.0)
     assert np.all((instant > (k - 1) * env.dt) & (instant <= k * env.dt))
+    # a PD-held robot landing on both feet: each foot arrests more than its own links, less than half the robot
+    arrested = TouchdownWindows(td["td_index"], td["td_grf"], td["td_sole_z"], env.cfg.sim_dt).arrested_mass_kg(
+        np.arange(k.shape[0]))
+    half = 0.5 * float(env.world_mass_kg[1])
+    assert np.all((arrested > 0.68) & (arrested < half)), (arrested, half)
     # the rollout's own 500 Hz windows are these: the env's substep forces and sole heights around each touchdown
     arrays = rec.arrays()
     for key in ("td_index", "td_grf", "td_sole_z"):

@@ -35,7 +35,11 @@ def register(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--surface", help="surface for every world, overriding meta (concrete, wood, carpet, yoga_mat)")
     p.add_argument("--stiffness", type=float, metavar="N_PER_M", help="override the effective contact stiffness")
     p.add_argument("--damping", type=float, metavar="N_S_PER_M", help="override the effective contact damping")
-    p.add_argument("--effective-mass", type=float, metavar="KG", help="leg mass arrested at touchdown (default 1.5)")
+    p.add_argument("--effective-mass", type=float, metavar="KG",
+                   help="leg mass arrested at touchdown where a rollout has no 500 Hz window of it (default 1.5)")
+    p.add_argument("--impact-mass", choices=("measured", "fixed"), default="measured",
+                   help="measured: each touchdown collides with the mass its 500 Hz window shows arrested; fixed: "
+                        "every one with --effective-mass (default measured)")
     p.add_argument("--no-loading", action="store_true", help="leave out the body-weight loading pulses")
     p.add_argument("--force-key", default="grf_mean", choices=("grf_mean", "grf", "grf_max", "grf_pred"),
                    help="rollout array with the vertical GRF (default grf_mean)")  # fmt: skip
@@ -78,6 +82,7 @@ def _run_noise(args: argparse.Namespace) -> int:
                   window_s=tuple(args.window) if args.window else None)  # fmt: skip
     if args.effective_mass is not None:
         kwargs["effective_mass_kg"] = args.effective_mass
+    kwargs["impact_mass"] = args.impact_mass
     config = NoiseConfig(**kwargs)
     if args.matrix:
         return run_matrix(args, config)

@@ -9,11 +9,12 @@ Touchdown detection (control rate, arrays shaped (T steps, N worlds, 2 feet)):
     [N s], from the step means.
 With 500 Hz touchdown windows (``windows``) the speed is the sole's over the last substep before the force rises, the
 instant is that substep, the onset impulse is summed from the substep forces and the loading rise time is read off
-them.
+them, as is the mass the collision arrested (``windows.TouchdownWindows.arrested_mass_kg``).
 
 Each touchdown makes two pulses (``pulses``): the collision, v times the unit-speed force of the footwear x surface
 contact (``contact.ContactShape``; where the covering bottoms out at that speed, the shape solved at v on a 2 % speed
-grid), and the body-weight loading, a half-sine carrying what is left of the onset
+grid) of a fixed leg mass or, with ``touchdown_mass``, of the mass that touchdown's 500 Hz window shows arrested (on a
+10 % mass grid, clipped to ``IMPACT_MASS_RANGE_KG``: a leg landing compliantly brings less of the body), and the body-weight loading, a half-sine carrying what is left of the onset
 impulse, max(J - J_collision, 0), over twice the force's rise time (default 2 ``onset_s``).
 """
 
@@ -26,12 +27,24 @@ import numpy as np
 from .contact import HalfSine, contact_shape, speed_grid
 from .materials import Footwear, Surface
 
-__all__ = ["LOADING_TAU_RANGE_S", "Pulses", "Touchdowns", "detect_touchdowns", "impact_pulses", "tau_grid"]
+__all__ = ["IMPACT_MASS_RANGE_KG", "LOADING_TAU_RANGE_S", "Pulses", "Touchdowns", "detect_touchdowns", "impact_pulses",
+           "mass_grid", "tau_grid"]
 
 LOADING_TAU_RANGE_S = (4e-3, 0.1)
 """Range [s] of the loading pulse's duration."""
 TAU_RATIO = 1.01
 """Loading durations are put on a log grid of this ratio (one table entry per grid point)."""
+IMPACT_MASS_RANGE_KG = (0.3, 20.0)
+"""Range [kg] of a touchdown's arrested mass (a bare G1 foot is 0.68 kg; half the robot ~17 kg)."""
+MASS_RATIO = 1.1
+"""Arrested masses are put on a log grid of this ratio (0.4 dB steps of a linear contact's collision energy)."""
+
+
+def mass_grid(mass_kg: np.ndarray) -> np.ndarray:
+    """Masses [kg] rounded to the log grid (ratio 1.1) inside ``IMPACT_MASS_RANGE_KG``."""
+    lo, hi = IMPACT_MASS_RANGE_KG
+    m = np.clip(np.asarray(mass_kg, dtype=np.float64), lo, hi)
+    return lo * MASS_RATIO ** np.round(np.log(m / lo) / np.log(MASS_RATIO))
 
 
 def tau_grid(tau_s: np.ndarray) -> np.ndarray:
@@ -62,6 +75,8 @@ class Touchdowns:
     foot_xy: np.ndarray
     """(M, 2 feet, 2) horizontal sole-centre positions [m] of both feet at the touchdown step."""
     num_worlds: int
+    mass_kg: np.ndarray | None = None
+    """(M,) [kg] mass the collision arrested, shoe included (NaN: not known, control rate or a foot set down)."""
 
     def __len__(self) -> int:
         return int(self.world.shape[0])
@@ -178,15 +193,17 @@ def detect_touchdowns(
     foot_xy = np.asarray(foot_pos, dtype=np.float64)[k, w, :, :2]
     time_s = (k - 1) * dt + into_step
     rise = np.full(k.shape[0], np.nan)
+    mass = np.full(k.shape[0], np.nan)
     if windows is not None:
         row = windows.match(k, w, f)
         has = row >= 0
         if np.any(has):
             v_w, t_w, j_w, r_w = windows.touchdown_states(row[has], dt, onset_s)
             speed[has], time_s[has], impulse[has], rise[has] = v_w, t_w, j_w, r_w
+            mass[has] = windows.arrested_mass_kg(row[has])
     return Touchdowns(world=w.astype(np.int64), foot=f.astype(np.int64), step=k.astype(np.int64),
                       time_s=time_s, speed_mps=speed, impulse_ns=impulse, rise_s=rise, foot_xy=foot_xy,
-                      num_worlds=N)  # fmt: skip
+                      num_worlds=N, mass_kg=mass)  # fmt: skip
 
 
 def loading_rise_s(touchdowns: Touchdowns, onset_s: float) -> np.ndarray:
@@ -213,10 +230,14 @@ def impact_pulses(
     loading: bool = True,
     loading_through_contact: bool = True,
     shape_override=None,
+    touchdown_mass: bool = False,
 ) -> Pulses:
-    """Two pulses per touchdown (module docstring). ``footwear``/``surface``: one per world; ``mic_distance_m``
-    (M, 2) [m]; ``fs`` [Hz] the audio rate the collision impulse is measured at; ``shape_override``: a callable
-    (footwear, surface) -> ContactShape replacing ``contact.contact_shape``."""
+    """Two pulses per touchdown (module docstring). ``footwear``/``surface``: one per world; ``leg_mass_kg`` [kg] the
+    leg mass a collision arrests (the footwear's added to it); ``touchdown_mass``: where a touchdown's arrested mass is
+    known (``Touchdowns.mass_kg``, shoe included), its collision is of that mass instead; ``mic_distance_m`` (M, 2)
+    [m]; ``fs`` [Hz] the audio rate the collision impulse is measured at; ``shape_override``: a callable
+    (footwear, surface) -> ContactShape replacing ``contact.contact_shape`` (it takes precedence over
+    ``touchdown_mass``)."""
     n = touchdowns.num_worlds
     if len(footwear) != n or len(surface) != n:
         raise ValueError(f"need one footwear and one surface per world ({n}), got {len(footwear)} and {len(surface)}")
@@ -237,6 +258,18 @@ def impact_pulses(
             make = shape_override or (lambda fw, sf: contact_shape(fw, sf, leg_mass_kg))
             pair_shape[key] = shape_id(make(*key))
     col_shape = np.array([pair_shape[(footwear[wi], surface[wi])] for wi in touchdowns.world], dtype=np.int64)
+    use_measured = touchdown_mass and shape_override is None and touchdowns.mass_kg is not None
+    measured = touchdowns.mass_kg if use_measured else np.full(m_td, np.nan)
+    massed = np.flatnonzero(np.isfinite(measured))
+    if massed.size:
+        grid = mass_grid(measured[massed])
+        by_mass = {}
+        for i, m in zip(massed, grid):
+            fw_i, sf_i = footwear[touchdowns.world[i]], surface[touchdowns.world[i]]
+            key = (fw_i, sf_i, float(m))
+            if key not in by_mass:  # the shoe is part of the arrested mass: contact_shape adds it back
+                by_mass[key] = shape_id(contact_shape(fw_i, sf_i, max(float(m) - fw_i.added_mass_kg, 0.1)))
+            col_shape[i] = by_mass[key]
     # a covering that bottoms out makes the contact nonlinear: those touchdowns get a shape solved at their speed
     v_bottom = np.array([getattr(s, "bottoming_speed_mps", np.inf) for s in shapes])
     for i in np.flatnonzero(touchdowns.speed_mps > v_bottom[col_shape] if m_td else np.zeros(0, bool)):

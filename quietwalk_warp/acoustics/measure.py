@@ -28,7 +28,7 @@ from typing import Any
 import numpy as np
 
 from .contact import ContactShape
-from .impacts import Pulses, Touchdowns, detect_touchdowns, impact_pulses
+from .impacts import Pulses, Touchdowns, detect_touchdowns, impact_pulses, mass_grid
 from .materials import Footwear, Surface
 from .presets import get_footwear, get_surface
 from .radiation import microphone_distances
@@ -54,7 +54,12 @@ class NoiseConfig:
     """'matched_z' or 'bilinear' (see ``weighting``)."""
     effective_mass_kg: float = 1.5
     """Leg mass arrested by the collision [kg]: G1 foot + ankle links 0.68 kg (MJCF) + ~40% of the 1.93 kg shank
-    (est.); the footwear's mass is added."""
+    (est.); the footwear's mass is added. Used where a touchdown's own arrested mass is not known (see
+    ``impact_mass``)."""
+    impact_mass: str = "measured"
+    """'measured': a touchdown with a 500 Hz window collides with the mass its window shows arrested
+    (``windows.TouchdownWindows.arrested_mass_kg``: a compliant landing brings less of the leg and body, so the same
+    striking speed sounds quieter); 'fixed': every collision is of ``effective_mass_kg`` + the shoe."""
     loading: bool = True
     """Add each touchdown's body-weight loading (the rest of the onset impulse as a slow pulse) to its collision."""
     loading_through_contact: bool = True
@@ -90,6 +95,8 @@ class NoiseConfig:
             raise ValueError(f"weighting_design must be 'matched_z' or 'bilinear', got {self.weighting_design!r}")
         if self.method not in ("fast", "exact"):
             raise ValueError(f"method must be 'fast' or 'exact', got {self.method!r}")
+        if self.impact_mass not in ("measured", "fixed"):
+            raise ValueError(f"impact_mass must be 'measured' or 'fixed', got {self.impact_mass!r}")
         for name in ("effective_mass_kg", "mic_height_m", "resonant_tail_s", "onset_s"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
@@ -222,6 +229,14 @@ def _median_per_world(world: np.ndarray, values: np.ndarray, n: int) -> np.ndarr
     return out
 
 
+def _impact_masses(td: Touchdowns, keep: np.ndarray, config: NoiseConfig, fw: list[Footwear]) -> np.ndarray:
+    """[kg] the mass each kept touchdown's collision was sized with (shoe included; measured or the fixed one)."""
+    fixed = config.effective_mass_kg + np.array([f.added_mass_kg for f in fw])[td.world]
+    if config.impact_mass == "measured" and td.mass_kg is not None:
+        fixed = np.where(np.isfinite(td.mass_kg), mass_grid(np.nan_to_num(td.mass_kg, nan=1.0)), fixed)
+    return fixed[keep]
+
+
 def prepare_pulses(rollout: Mapping[str, Any], config: NoiseConfig, *, footwear=None,
                    surface=None) -> tuple[Touchdowns, Pulses, list[Footwear], list[Surface]]:  # fmt: skip
     """Touchdowns and pulses of a loaded rollout (``rollout.load_rollout``) under ``config``."""
@@ -243,7 +258,7 @@ def prepare_pulses(rollout: Mapping[str, Any], config: NoiseConfig, *, footwear=
 
     pulses = impact_pulses(td, fw, sf, leg_mass_kg=config.effective_mass_kg, mic_distance_m=dist,
                            fs=config.sample_rate_hz, onset_s=config.onset_s, loading=config.loading, loading_through_contact=config.loading_through_contact,
-                           shape_override=override)  # fmt: skip
+                           shape_override=override, touchdown_mass=config.impact_mass == "measured")  # fmt: skip
     return td, pulses, fw, sf
 
 
@@ -314,6 +329,7 @@ def measure_rollout(
         "collision_ms_percentiles_5_50_95": pct(pulses.duration_s(fs)[col] * 1e3),
         "collision_peak_n_percentiles_5_50_95": pct(pulses.peak_n(fs)[col]),
         "touchdown_speed_mps_percentiles_5_50_95": pct(td.speed_mps[in_window]),
+        "impact_mass_kg_percentiles_5_50_95": pct(_impact_masses(td, in_window, config, fw)),
         "windows_500hz": int(np.isfinite(td.rise_s).sum()),
         "force_key": rollout["force_key"],
         "seconds": {"prepare": round(t_prep, 3), "total": round(time.perf_counter() - clock, 3)},

@@ -8,6 +8,8 @@ transient A (t/tau_i) exp(1 - t/tau_i) (tau_i = 8 ms) whose impulse is ``impact_
 evaluated at ``substeps`` physics substeps per control step: ``grf`` is the last substep, ``grf_max``/``grf_mean``
 the max/mean over the step, ``contact`` = max > 1 N. Record k covers the substeps in ((k-1) dt, k dt].
 Each world gets a random gait phase (``seed``) so touchdowns fall at different points of the control step.
+In the 500 Hz touchdown windows (``windows=True``) the striking point sinks as the transient stops ``impact_mass_kg``:
+its descent v_td (1 + t/tau_i) exp(-t/tau_i) is what that impulse leaves, so the windows show that mass arrested.
 """
 
 from __future__ import annotations
@@ -145,7 +147,10 @@ def synthetic_rollout(
         grf_sub = np.moveaxis(grf_at(sub_t[:, :, None, None]), 1, -1)  # (T, N, 2, S)
         _, u_sub = phase(sub_t[:, :, None, None])
         usw_sub = np.clip((u_sub - stance_fraction) / (1.0 - stance_fraction), 0.0, 1.0)
-        z_sub = np.where(u_sub < stance_fraction, 0.0, lift[:, None] * np.sin(np.pi * usw_sub))
+        # in stance: the sinking the transient arrests (impulse impact_mass_kg x v_td over ~4 tau_i)
+        x_st = u_sub * gait_period_s / _IMPACT_TIME_S
+        sink = -v_td[:, None] * _IMPACT_TIME_S * (2.0 - (2.0 + x_st) * np.exp(-x_st))
+        z_sub = np.where(u_sub < stance_fraction, sink, lift[:, None] * np.sin(np.pi * usw_sub))
         out.update(touchdown_windows(grf_sub, np.moveaxis(z_sub, 1, -1), out["contact"]))
     out["meta"] = np.array(json.dumps(meta))
     return out

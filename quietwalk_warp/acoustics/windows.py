@@ -15,6 +15,13 @@ with S = dt / sim_dt substeps per control step (``meta.sim_dt``). Sample i is th
 exceeds ``threshold_n`` (1 N, the rollout's contact rule) is the touchdown instant (its midpoint), the sole speed over
 the substep before it is the touchdown speed, the force summed over ``onset_s`` from there is the onset impulse and
 the time to the window's force maximum is the loading rise time.
+
+``TouchdownWindows.arrested_mass_kg`` reads the mass that met the floor off the same windows: from the first contact
+substep to the substep whose descent has fallen below ``ARREST_FRACTION`` of the striking speed (the collision's end,
+at most ``MAX_ARREST_S``), the force impulse J is the momentum taken from that mass plus its weight over that time,
+J = m (v0 - v1 + g t), so m = J / (v0 - v1 + g t). For a free rigid body this is its mass (for any window end); for a
+leg it is the foot plus the share of the leg and body the joints let the floor stop within the collision: a stiff
+leg lands with more of the body, a compliant one with less (the same striking speed then sounds quieter).
 """
 
 from __future__ import annotations
@@ -27,6 +34,13 @@ __all__ = ["WINDOW_KEYS", "TouchdownWindows", "touchdown_windows"]
 
 WINDOW_KEYS = ("td_index", "td_grf", "td_sole_z")
 CONTACT_THRESHOLD_N = 1.0
+ARREST_FRACTION = 0.1
+"""The collision ends when the striking point's descent is below this fraction of its striking speed."""
+MAX_ARREST_S = 0.016
+"""Longest collision [s] read off a window (carpet arrests a G1 foot in ~6 substeps of 2 ms, concrete in 2-3)."""
+MIN_STRIKE_SPEED_MPS = 0.05
+"""A touchdown slower than this [m/s] is a foot set down, not struck: no arrested mass is read off it."""
+GRAVITY_MPS2 = 9.81
 
 
 @dataclass
@@ -84,6 +98,29 @@ class TouchdownWindows:
         i_max = np.argmax(np.where(after, g, -np.inf), axis=1)
         rise = (i_max - i0 + 0.5) * h
         return speed, instant, impulse, rise
+
+    def arrested_mass_kg(self, rows: np.ndarray) -> np.ndarray:
+        """(len(rows),) [kg] the mass each touchdown's collision arrested (module docstring); NaN where the striking
+        speed is below ``MIN_STRIKE_SPEED_MPS`` or the window holds no contact."""
+        g, z, h = self.grf[rows], self.sole_z[rows], self.sim_dt
+        n, w = g.shape
+        above = g > CONTACT_THRESHOLD_N
+        touched = above.any(1)
+        i0 = np.maximum(np.where(touched, np.argmax(above, axis=1), w // 3), 2)
+        r = np.arange(n)
+        v0 = -(z[r, i0 - 1] - z[r, i0 - 2]) / h
+        descent = np.zeros_like(z)
+        descent[:, 1:] = -(z[:, 1:] - z[:, :-1]) / h  # downward speed over each substep
+        cols = np.arange(w)[None, :]
+        last = np.minimum(i0 + max(1, round(MAX_ARREST_S / h)) - 1, w - 1)
+        in_range = (cols >= i0[:, None]) & (cols <= last[:, None])
+        stopped = in_range & (descent <= ARREST_FRACTION * v0[:, None])
+        i1 = np.where(stopped.any(1), np.argmax(stopped, axis=1), last)
+        during = (cols >= i0[:, None]) & (cols <= i1[:, None])
+        impulse = np.sum(np.where(during, np.maximum(g, 0.0), 0.0), axis=1) * h
+        taken = v0 - descent[r, i1] + GRAVITY_MPS2 * (i1 - i0 + 1) * h
+        ok = touched & (v0 >= MIN_STRIKE_SPEED_MPS) & (taken > 0.0)
+        return np.where(ok, impulse / np.where(ok, taken, 1.0), np.nan)
 
 
 def touchdown_windows(substep_grf: np.ndarray, substep_sole_z: np.ndarray, contact: np.ndarray) -> dict:
