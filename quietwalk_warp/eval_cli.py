@@ -15,10 +15,11 @@ TINY = {"trials": 1, "seconds": 2.0, "settle_s": 0.5}
 """``--tiny``: 1 trial, 2 s (CI on the CPU)."""
 
 
-def score_noise(arrays: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def score_noise(arrays: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """(MNL (N,), PNL (N,)) [dBA] of a recording (``RolloutRecorder.arrays()``): the acoustics package's measure,
-    the two leg microphones averaged in dB; NaN for a silent world; and (N,) [m/s] each world's median striking speed,
-    the touchdown speed the measure sized its collisions from. With ``substep_grf`` / ``substep_sole_z`` (T, N, 2, S)
+    the two leg microphones averaged in dB; NaN for a silent world; (N,) [m/s] each world's median striking speed,
+    the touchdown speed the measure sized its collisions from; and (N,) [kg] each world's median impacting mass (the
+    mass its collisions arrested, off the 500 Hz windows). With ``substep_grf`` / ``substep_sole_z`` (T, N, 2, S)
     [N, m] (``SubstepObserver``) the touchdowns are read off their 500 Hz windows (speed of the foot's lowest point
     just before the force rises, onset impulse, rise time) rather than the 50 Hz control steps: the speed a policy
     cannot hold low by dropping its foot within a step, as it can the 50 Hz touchdown speed."""
@@ -31,7 +32,7 @@ def score_noise(arrays: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         arrays.update(touchdown_windows(grf, sole_z, arrays["contact"]))
     rep = measure_rollout(arrays)
     clean = lambda a: np.where(np.isfinite(a), a, np.nan).mean(1)  # noqa: E731
-    return clean(rep.mnl_db), clean(rep.pnl_db), rep.touchdown_speed_mps
+    return clean(rep.mnl_db), clean(rep.pnl_db), rep.touchdown_speed_mps, rep.impact_mass_kg
 
 
 def _policies(paths, device: str):

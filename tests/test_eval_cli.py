@@ -39,6 +39,7 @@ def test_eval_paper_tiny_writes_tables_and_figures(tmp_path, capsys):
         assert r[f"{k}_mean"] != "" and float(r[f"{k}_std"]) == 0.0, k  # one trial: std 0
     assert 0 < float(r["grf_pred_rmse_n_mean"]) < float(r["peak_grf_n_mean"])
     assert 0.05 < float(r["strike_speed_m_s_mean"]) < 3.0  # the 500 Hz windows' striking speed, beside the 50 Hz one
+    assert 0.68 < float(r["impact_mass_kg_mean"]) < 20.0  # the mass its collisions arrested: more than the bare foot
     assert r["git"] and r["trials"] == "1" and r["policy_path"].endswith("d1_a.pt") and r["grf_model"] == "c1"
     assert float(r["alpha"]) == 0.0
     js = json.loads((out / "paper.json").read_text())

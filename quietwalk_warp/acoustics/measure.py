@@ -137,6 +137,10 @@ class NoiseReport:
     """(N,) [m/s] the median over a world's touchdowns in the window of the speed its collision pulses were sized
     from (the foot's lowest point just before the force rises, off the 500 Hz windows where the rollout has them);
     NaN for a world without one."""
+    impact_mass_kg: np.ndarray
+    """(N,) [kg] the median over a world's touchdowns in the window of the mass its collisions were sized with (the
+    arrested mass off the 500 Hz windows with ``impact_mass="measured"``, else the fixed leg mass + shoe); NaN for a
+    world without a touchdown."""
     window_s: tuple[float, float]
     config: NoiseConfig
     curves: dict[int, LevelCurve] = field(default_factory=dict)
@@ -321,6 +325,7 @@ def measure_rollout(
     counts = np.zeros((n, 2), dtype=np.int64)
     np.add.at(counts, (td.world[in_window], td.foot[in_window]), 1)
     speeds = _median_per_world(td.world[in_window], td.speed_mps[in_window], n)
+    masses = _impact_masses(td, in_window, config, fw)
     col = pulses.collision
     pct = lambda a: [round(float(v), 3) for v in np.percentile(a, [5, 50, 95])] if a.size else []  # noqa: E731
     diag = {
@@ -329,7 +334,7 @@ def measure_rollout(
         "collision_ms_percentiles_5_50_95": pct(pulses.duration_s(fs)[col] * 1e3),
         "collision_peak_n_percentiles_5_50_95": pct(pulses.peak_n(fs)[col]),
         "touchdown_speed_mps_percentiles_5_50_95": pct(td.speed_mps[in_window]),
-        "impact_mass_kg_percentiles_5_50_95": pct(_impact_masses(td, in_window, config, fw)),
+        "impact_mass_kg_percentiles_5_50_95": pct(masses),
         "windows_500hz": int(np.isfinite(td.rise_s).sum()),
         "force_key": rollout["force_key"],
         "seconds": {"prepare": round(t_prep, 3), "total": round(time.perf_counter() - clock, 3)},
@@ -338,5 +343,6 @@ def measure_rollout(
         diag["warning"] = "no touchdowns in the window: every level is -inf (silent)"
     return NoiseReport(mnl_db=levels[0], pnl_db=levels[1], lz_mean_db=levels[2], lz_max_db=levels[3],
                        footwear=[f.name for f in fw], surface=[s.name for s in sf], touchdown_counts=counts,
-                       touchdown_speed_mps=speeds, window_s=(t0, t1), config=config, curves=curves, pressure=pressures,
+                       touchdown_speed_mps=speeds, impact_mass_kg=_median_per_world(td.world[in_window], masses, n),
+                       window_s=(t0, t1), config=config, curves=curves, pressure=pressures,
                        diagnostics=diag)  # fmt: skip

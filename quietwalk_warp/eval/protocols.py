@@ -36,6 +36,7 @@ PAPER_METRICS = {
     "mnl_dba": ("MNL", "dBA"), "pnl_dba": ("PNL", "dBA"), "peak_grf_n": ("peak GRF 500 Hz", "N"),
     "mean_grf_n": ("mean GRF 500 Hz", "N"), "landing_force_n": ("landing force", "N"),
     "touchdown_speed_m_s": ("touchdown speed", "m/s"), "strike_speed_m_s": ("strike speed 500 Hz", "m/s"),
+    "impact_mass_kg": ("impact mass 500 Hz", "kg"),
     "mean_velocity_error_m_s": ("velocity error", "m/s"),
     "mean_yaw_rate_error_rad_s": ("yaw error", "rad/s"), "fall_rate": ("falls", "share"),
     "touchdowns_per_foot_per_s": ("cadence", "1/s per foot"), "swing_duration_s": ("swing", "s"),
@@ -63,7 +64,8 @@ def run_paper(policy, *, trials: int = 5, seconds: float = 10.0, settle_s: float
               noise: Callable | None = None) -> tuple[dict, CellRun]:  # fmt: skip
     """The paper protocol for one policy: (per-cell stats, the run with its recording and 500 Hz traces). MNL/PNL
     are scored over the walking window (after ``settle_s``) when ``noise`` is given, for the trials that did not
-    fall (a cell's mean is over those, its ``n`` says how many; NaN where all fell); ``noise`` gets the recording's
+    fall (a cell's mean is over those, its ``n`` says how many; NaN where all fell); ``noise`` returns per-world
+    (MNL, PNL, striking speed[, impacting mass]) (``eval_cli.score_noise``) and gets the recording's
     arrays plus ``substep_grf`` / ``substep_sole_z`` (T, N, 2, S) [N, m], the 500 Hz traces its touchdown windows
     come from."""
     run = run_cells(policy, paper_cells(footwear, floors), trials=trials, seconds=seconds, settle_s=settle_s,
@@ -75,13 +77,15 @@ def run_paper(policy, *, trials: int = 5, seconds: float = 10.0, settle_s: float
             arrays.update(substep_grf=run.substeps["substep_grf"], substep_sole_z=run.substeps["substep_sole_z"])
         start = int(round(settle_s / float(run.env_config["sim_dt"] * run.env_config["decimation"])))
         walk = {k: (v[start:] if isinstance(v, np.ndarray) and v.ndim >= 2 else v) for k, v in arrays.items()}
-        mnl, pnl, strike = noise(walk)
+        mnl, pnl, strike, *mass = noise(walk)
         # a trial that fell has no walk's sound: the env restarted it from rest (the fall rate reports it)
         fell = np.asarray(run.worlds["fell"], bool)
         run.worlds["mnl_dba"] = np.where(fell, np.nan, np.asarray(mnl, float))
         run.worlds["pnl_dba"] = np.where(fell, np.nan, np.asarray(pnl, float))
         # the median striking speed [m/s] the noise measure sized its collisions from (off the 500 Hz windows)
         run.worlds["strike_speed_m_s"] = np.where(fell, np.nan, np.asarray(strike, float))
+        if mass:  # and the mass its collisions arrested [kg] (the measure's impacting mass)
+            run.worlds["impact_mass_kg"] = np.where(fell, np.nan, np.asarray(mass[0], float))
     return run.stats(), run
 
 
