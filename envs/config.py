@@ -78,6 +78,10 @@ class RewardConfig:
     air_time_target: float = 0.4  # [s] swing time the air-time term rewards beyond
     foot_clearance_target: float = 0.1  # [m] swing sole height the foot_clearance term asks for
     impact_alpha: float = 0.0  # [1/N^2 per s]
+    # which steps the impact term prices: "all" (the paper's r_impact, every step: priced by step forces it is mostly a
+    # stance-load term) or "touchdown" (per foot, only its touchdown step and the step after, where a landing's
+    # collision falls; a variant, reported as one)
+    impact_scope: str = "all"
     soft_joint_limit: float = 0.9  # fraction of the joint range outside which joint_limits penalises
 
 
@@ -305,6 +309,8 @@ class G1EnvConfig:
             _positive_float(getattr(r, name), f"rewards.{name}")
         if r.impact_alpha < 0 or not math.isfinite(r.impact_alpha):
             raise ValueError(f"rewards.impact_alpha: must be finite and >= 0, got {r.impact_alpha}")
+        if r.impact_scope not in ("all", "touchdown"):
+            raise ValueError(f"rewards.impact_scope: expected 'all' or 'touchdown', got {r.impact_scope!r}")
         n = self.noise
         for name in ("joint_pos", "joint_vel", "ang_vel", "gravity"):
             if getattr(n, name) < 0:

@@ -150,6 +150,8 @@ class G1Env(EnvViews, EpisodeLog, VecEnv):
         self.contact = z(n, 2, dtype=torch.bool)
         self.first_contact, self.feet_air_time, self.last_air_time = z(n, 2), z(n, 2), z(n, 2)
         self.landing_force, self._touchdown_speed, self._sole_vz_prev = z(n, 2), z(n, 2), z(n, 2)
+        # 1 where a foot touched down this step or the last (the steps rewards.impact_scope="touchdown" prices)
+        self.touchdown_window, self._first_contact_prev = z(n, 2), z(n, 2)
         self.terminated = z(n, dtype=torch.bool)
         self.episode_length_buf = z(n, dtype=torch.long)
         self.impact_alpha = wp.to_torch(self.sim.impact_alpha)  # (N,) [1/N^2], read by the graph (write in place)
@@ -199,10 +201,12 @@ class G1Env(EnvViews, EpisodeLog, VecEnv):
     def impact_reward(self) -> torch.Tensor:
         """-alpha (f_L^2 + f_R^2) (N,): the ground-truth one was computed in the physics graph; with a GRF predictor
         plugged in, the Warp impact kernel runs on its forces."""
-        if self.grf_provider is None:
+        touchdown_only = self.cfg.rewards.impact_scope == "touchdown"
+        if self.grf_provider is None and not touchdown_only:
             self._impact_forces_used = self.grf_max
             return self._impact_reward_gt
-        forces = self.impact_forces().to(torch.float32).contiguous()
+        forces = self.impact_forces().to(torch.float32)
+        forces = (forces * self.touchdown_window if touchdown_only else forces).contiguous()
         self._impact_forces_used = forces  # logged by _log_contacts: the predictor runs once per step
         return impact_reward(forces, self.impact_alpha)
 
@@ -293,6 +297,8 @@ class G1Env(EnvViews, EpisodeLog, VecEnv):
         contact = self.grf_max > self.cfg.contact_threshold
         first = contact & ~self.contact
         self.first_contact.copy_(first.float())
+        torch.maximum(self.first_contact, self._first_contact_prev, out=self.touchdown_window)
+        self._first_contact_prev.copy_(self.first_contact)
         self.feet_air_time += self.dt
         torch.where(first, self.feet_air_time, self.last_air_time, out=self.last_air_time)
         self.feet_air_time.masked_fill_(contact, 0.0)
@@ -335,7 +341,8 @@ class G1Env(EnvViews, EpisodeLog, VecEnv):
             self._reset_lift.raise_pelvis(self._joint_q, self._body_q, mask)
             self._sim_reset_worlds()  # the bodies and soles at the raised pelvis
         zero = lambda t: t.masked_fill_(m if t.dim() > 1 else mask, 0)  # noqa: E731
-        for t in (self.actions, self.last_actions, self.qdd, self.feet_air_time, self.last_air_time, self._sole_vz_prev):
+        for t in (self.actions, self.last_actions, self.qdd, self.feet_air_time, self.last_air_time, self._sole_vz_prev,
+                  self.touchdown_window, self._first_contact_prev):
             zero(t)
         torch.where(m, self.qd, self._qd_prev, out=self._qd_prev)
         target = self.q if cfg.action_mode == "delta" else self.default_q

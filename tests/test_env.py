@@ -258,6 +258,34 @@ def test_impact_reward_per_world_alpha_ground_truth_and_provider(stand_env):
         env.impact_alpha.zero_()
 
 
+def test_impact_scope_touchdown_prices_only_the_landing_steps(stand_env):
+    """rewards.impact_scope="touchdown": per foot, only the step it touched down in and the one after are priced.
+    Standing worlds touch down in the first step after a reset (contact starts False), then stand: priced in steps 1
+    and 2, free from step 3 on; the same mask applies to a plugged-in provider's forces."""
+    env = stand_env
+    env.reset()
+    env.impact_alpha.fill_(1e-5)
+    env.cfg.rewards.impact_scope = "touchdown"
+    zeros = torch.zeros(4, 29, device=env.device)
+    try:
+        for k in range(1, 4):
+            env.step(zeros)
+            window = env.touchdown_window
+            assert torch.all(window == (1.0 if k < 3 else 0.0)), (k, window)
+            torch.testing.assert_close(env.impact_reward(), -env.impact_alpha * ((env.grf_max * window) ** 2).sum(1))
+        assert torch.all(env.impact_reward() == 0.0) and torch.all(env.grf_max.sum(1) > 0)  # standing is free
+        env.grf_provider = lambda e: torch.full((4, 2), 300.0, device=env.device)
+        assert torch.all(env.impact_reward() == 0.0)
+    finally:
+        env.grf_provider = None
+        env.cfg.rewards.impact_scope = "all"
+        env.impact_alpha.zero_()
+    cfg = g1_flat(num_envs=2, device="cpu")
+    cfg.rewards.impact_scope = "landing"
+    with pytest.raises(ValueError, match="impact_scope"):
+        cfg.validate()
+
+
 def test_grf_provider_sees_this_steps_frame(stand_env):
     """The impact term judges the step just simulated: when the rewards run, the predictor's histories already end in
     this step's q and torques (the frame its training windows end at), not the previous step's."""
