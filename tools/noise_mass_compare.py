@@ -23,24 +23,12 @@ from quietwalk_warp.policies import load_policy
 def _scorer(store: dict):
     def score(arrays: dict):
         arrays = dict(arrays)
-        grf, sole_z = arrays.pop("substep_grf"), arrays.pop("substep_sole_z")
-        arrays.update(touchdown_windows(grf, sole_z, arrays["contact"]))
-        out = {}
-        for mode in ("measured", "fixed"):
+        arrays.update(touchdown_windows(arrays.pop("substep_grf"), arrays.pop("substep_sole_z"), arrays["contact"]))
+        for mode in ("fixed", "measured"):
             rep = measure_rollout(arrays, NoiseConfig(impact_mass=mode))
-            out[mode] = (np.nanmean(np.where(np.isfinite(rep.mnl_db), rep.mnl_db, np.nan), 1),
-                         np.nanmean(np.where(np.isfinite(rep.pnl_db), rep.pnl_db, np.nan), 1))  # fmt: skip
-        store.update(out)
-        store["mass_p50"] = rep.diagnostics.get("impact_mass_kg_percentiles_5_50_95")
-        from quietwalk_warp.acoustics.rollout import load_rollout
-
-        windows = load_rollout(arrays)["windows"]
-        mass = windows.arrested_mass_kg(np.arange(len(windows)))
-        world = windows.index[:, 1]
-        n = arrays["contact"].shape[1]
-        store["mass_world"] = np.array([np.nanmedian(mass[world == w]) if np.any(np.isfinite(mass[world == w]))
-                                        else np.nan for w in range(n)])  # fmt: skip
-        return out["measured"][0], out["measured"][1], rep.touchdown_speed_mps
+            store[mode] = tuple(np.nanmean(np.where(np.isfinite(x), x, np.nan), 1) for x in (rep.mnl_db, rep.pnl_db))
+        store["mass_world"] = rep.impact_mass_kg  # the arrested mass (the measured run's), median per world
+        return store["measured"][0], store["measured"][1], rep.touchdown_speed_mps
 
     return score
 
@@ -56,7 +44,7 @@ def main() -> int:
     for spec in args.policies:
         name, _, path = spec.partition("=")
         store: dict = {}
-        cells, run = protocols.run_paper(load_policy(path, "cpu"), trials=args.trials, seconds=args.seconds,
+        _, run = protocols.run_paper(load_policy(path, "cpu"), trials=args.trials, seconds=args.seconds,
                                          footwear=("barefoot",), noise=_scorer(store))  # fmt: skip
         floor = np.array([c.surface for c in run.cells for _ in range(run.trials)])
         fell = np.asarray(run.worlds["fell"], bool)

@@ -14,7 +14,8 @@ them, as is the mass the collision arrested (``windows.TouchdownWindows.arrested
 Each touchdown makes two pulses (``pulses``): the collision, v times the unit-speed force of the footwear x surface
 contact (``contact.ContactShape``; where the covering bottoms out at that speed, the shape solved at v on a 2 % speed
 grid) of a fixed leg mass or, with ``touchdown_mass``, of the mass that touchdown's 500 Hz window shows arrested (on a
-10 % mass grid, clipped to ``IMPACT_MASS_RANGE_KG``: a leg landing compliantly brings less of the body), and the body-weight loading, a half-sine carrying what is left of the onset
+10 % mass grid, clipped to ``IMPACT_MASS_RANGE_KG``: a leg landing compliantly brings less of the body), and the
+body-weight loading, a half-sine carrying what is left of the onset
 impulse, max(J - J_collision, 0), over twice the force's rise time (default 2 ``onset_s``).
 """
 
@@ -42,16 +43,18 @@ MASS_RATIO = 1.1
 
 def mass_grid(mass_kg: np.ndarray) -> np.ndarray:
     """Masses [kg] rounded to the log grid (ratio 1.1) inside ``IMPACT_MASS_RANGE_KG``."""
-    lo, hi = IMPACT_MASS_RANGE_KG
-    m = np.clip(np.asarray(mass_kg, dtype=np.float64), lo, hi)
-    return lo * MASS_RATIO ** np.round(np.log(m / lo) / np.log(MASS_RATIO))
+    return _log_grid(mass_kg, *IMPACT_MASS_RANGE_KG, MASS_RATIO)
+
+
+def _log_grid(x: np.ndarray, lo: float, hi: float, ratio: float) -> np.ndarray:
+    """``x`` clipped to [lo, hi] and rounded to the grid lo * ratio^k (one table entry per grid point)."""
+    x = np.clip(np.asarray(x, dtype=np.float64), lo, hi)
+    return lo * ratio ** np.round(np.log(x / lo) / np.log(ratio))
 
 
 def tau_grid(tau_s: np.ndarray) -> np.ndarray:
     """Durations [s] rounded to the log grid (ratio 1.01) inside ``LOADING_TAU_RANGE_S``."""
-    lo, hi = LOADING_TAU_RANGE_S
-    tau = np.clip(np.asarray(tau_s, dtype=np.float64), lo, hi)
-    return lo * TAU_RATIO ** np.round(np.log(tau / lo) / np.log(TAU_RATIO))
+    return _log_grid(tau_s, *LOADING_TAU_RANGE_S, TAU_RATIO)
 
 
 @dataclass

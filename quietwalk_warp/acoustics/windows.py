@@ -78,15 +78,21 @@ class TouchdownWindows:
         keys = {tuple(r): i for i, r in enumerate(self.index.tolist())}
         return np.array([keys.get((int(k), int(w), int(f)), -1) for k, w, f in zip(step, world, foot)], np.int64)
 
+    def _onset(self, g: np.ndarray, z: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(first contact substep (>= 2; the middle step's start where none), whether there is one, the striking
+        point's descent [m/s] over the substep before it) of windows ``g`` / ``z`` (M, W)."""
+        above = g > CONTACT_THRESHOLD_N
+        touched = above.any(1)
+        i0 = np.maximum(np.where(touched, np.argmax(above, axis=1), g.shape[1] // 3), 2)
+        r = np.arange(g.shape[0])
+        return i0, touched, -(z[r, i0 - 1] - z[r, i0 - 2]) / self.sim_dt
+
     def touchdown_states(self, rows: np.ndarray, dt: float, onset_s: float):
         """(speed [m/s], instant [s], onset impulse [N s], rise time [s]) of windows ``rows`` (module docstring)."""
         g, z, h = self.grf[rows], self.sole_z[rows], self.sim_dt
         w = g.shape[1]
-        above = g > CONTACT_THRESHOLD_N
-        i0 = np.where(above.any(1), np.argmax(above, axis=1), w // 3)
-        i0 = np.maximum(i0, 2)
-        r = np.arange(rows.shape[0])
-        speed = np.maximum(-(z[r, i0 - 1] - z[r, i0 - 2]) / h, 0.0)
+        i0, _, v0 = self._onset(g, z)
+        speed = np.maximum(v0, 0.0)
         k = self.index[rows, 0]
         t_end = (k - 2) * dt + (i0 + 1) * h  # end of the first substep in contact
         instant = t_end - 0.5 * h
@@ -104,11 +110,8 @@ class TouchdownWindows:
         speed is below ``MIN_STRIKE_SPEED_MPS`` or the window holds no contact."""
         g, z, h = self.grf[rows], self.sole_z[rows], self.sim_dt
         n, w = g.shape
-        above = g > CONTACT_THRESHOLD_N
-        touched = above.any(1)
-        i0 = np.maximum(np.where(touched, np.argmax(above, axis=1), w // 3), 2)
+        i0, touched, v0 = self._onset(g, z)
         r = np.arange(n)
-        v0 = -(z[r, i0 - 1] - z[r, i0 - 2]) / h
         descent = np.zeros_like(z)
         descent[:, 1:] = -(z[:, 1:] - z[:, :-1]) / h  # downward speed over each substep
         cols = np.arange(w)[None, :]
