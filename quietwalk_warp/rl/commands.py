@@ -132,12 +132,15 @@ def _train_in(args, run_dir: Path) -> int:
     if args.dry_run:
         from .distributed import rank_info
 
-        print(json.dumps({"rank": rank_info(), "device": cfg.env.device, "seed": cfg.seed, "num_envs": cfg.env.num_envs,
-                          "task": cfg.task, "max_iterations": cfg.max_iterations,
-                          "curriculum": [{"name": s.name, "start_iteration": s.start_iteration,
-                                          "impact_alpha": s.impact_alpha, "footwear": s.footwear,
-                                          "reward_weights": s.reward_weights} for s in cfg.curriculum],
-                          "rsl_rl": cfg.ppo.to_rsl_rl()}, default=str))  # fmt: skip
+        plan = {"rank": rank_info(), "device": cfg.env.device, "seed": cfg.seed, "num_envs": cfg.env.num_envs,
+                "task": cfg.task, "max_iterations": cfg.max_iterations,
+                "curriculum": [{"name": s.name, "start_iteration": s.start_iteration, "impact_alpha": s.impact_alpha,
+                                "footwear": s.footwear, "reward_weights": s.reward_weights} for s in cfg.curriculum],
+                "rsl_rl": cfg.ppo.to_rsl_rl()}  # fmt: skip
+        # one write of the line and its newline (< PIPE_BUF): the ranks of a torchrun share stdout, and print's two
+        # writes let their lines interleave
+        sys.stdout.write(json.dumps(plan, default=str) + "\n")
+        sys.stdout.flush()
         return 0
     trainer = Trainer(cfg, run_dir, grf_provider=grf_provider)
     if resume_from is not None and resume_from.is_file():
