@@ -151,7 +151,7 @@ class G1Env(EnvViews, EpisodeLog, VecEnv):
         self.first_contact, self.feet_air_time, self.last_air_time = z(n, 2), z(n, 2), z(n, 2)
         self.landing_force, self._touchdown_speed, self._sole_vz_prev = z(n, 2), z(n, 2), z(n, 2)
         # 1 where a foot touched down this step or the last (the steps rewards.impact_scope="touchdown" prices)
-        self.touchdown_window, self._first_contact_prev = z(n, 2), z(n, 2)
+        self.touchdown_window = z(n, 2)
         self.terminated = z(n, dtype=torch.bool)
         self.episode_length_buf = z(n, dtype=torch.long)
         self.impact_alpha = wp.to_torch(self.sim.impact_alpha)  # (N,) [1/N^2], read by the graph (write in place)
@@ -296,9 +296,8 @@ class G1Env(EnvViews, EpisodeLog, VecEnv):
         torch.inference_mode)."""
         contact = self.grf_max > self.cfg.contact_threshold
         first = contact & ~self.contact
+        torch.maximum(first.float(), self.first_contact, out=self.touchdown_window)  # this step's or the last's
         self.first_contact.copy_(first.float())
-        torch.maximum(self.first_contact, self._first_contact_prev, out=self.touchdown_window)
-        self._first_contact_prev.copy_(self.first_contact)
         self.feet_air_time += self.dt
         torch.where(first, self.feet_air_time, self.last_air_time, out=self.last_air_time)
         self.feet_air_time.masked_fill_(contact, 0.0)
@@ -342,7 +341,7 @@ class G1Env(EnvViews, EpisodeLog, VecEnv):
             self._sim_reset_worlds()  # the bodies and soles at the raised pelvis
         zero = lambda t: t.masked_fill_(m if t.dim() > 1 else mask, 0)  # noqa: E731
         for t in (self.actions, self.last_actions, self.qdd, self.feet_air_time, self.last_air_time, self._sole_vz_prev,
-                  self.touchdown_window, self._first_contact_prev):
+                  self.touchdown_window, self.first_contact):
             zero(t)
         torch.where(m, self.qd, self._qd_prev, out=self._qd_prev)
         target = self.q if cfg.action_mode == "delta" else self.default_q

@@ -20,7 +20,7 @@ SNAPSHOT = ("_joint_q", "_joint_qd", "_body_q", "q_des", "torque", "grf", "grf_m
             "episode_length_buf", "impact_alpha", "proprio_history", "non_finite_resets")  # fmt: skip
 """Env buffers every snapshot holds."""
 SNAPSHOT_SINCE_V2 = ("torque_history", "input_history", "imu_acc", "_base_vel_world_prev", "_q_des_hist",
-                     "_sole_vz_prev", "touchdown_window", "_first_contact_prev")
+                     "_sole_vz_prev", "touchdown_window")
 """Buffers absent from (or shaped otherwise in) snapshots written before they existed: left as they are."""
 
 
