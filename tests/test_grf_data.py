@@ -17,7 +17,7 @@ from quietwalk_warp.grf.data import (
     split_sessions,
     validate_session,
 )
-from quietwalk_warp.grf.insole import InsoleModel, simulate_insole
+from quietwalk_warp.grf.insole import InsoleModel, insole_label_floor, simulate_insole
 from quietwalk_warp.grf.synthetic import synthetic_session
 from quietwalk_warp.grf.windows import WindowSet
 
@@ -223,6 +223,29 @@ def test_insole_model_properties():
     np.testing.assert_allclose(exact, grf, rtol=1e-5, atol=1e-3)
     with pytest.raises(ValueError, match="cell_x"):
         InsoleModel(cell_x=(0.1, 0.2))
+
+
+def test_insole_label_floor_is_the_labels_spread_that_no_force_predictor_beats():
+    """The floor is the label's variance over insole draws at the true force: 8 cells of white noise sigma give 8
+    sigma^2 under a steady load; an exact sensor has none; and the best predictor knowing the true force (the mean
+    reading) scores exactly that floor against fresh labels."""
+    rng = np.random.default_rng(5)
+    steady = np.full((200, 2), 500.0)
+    only_noise = InsoleModel(noise_std_n=2.0, bias_std_n=0, gain_std=0, quant_step_n=0, saturation_n=1e4)
+    floor = insole_label_floor(steady, rng, only_noise, draws=64)
+    assert floor.shape == (200, 2) and np.sqrt(floor.mean()) == pytest.approx(np.sqrt(8) * 2.0, rel=0.05)
+    exact = InsoleModel(noise_std_n=0, bias_std_n=0, gain_std=0, quant_step_n=0)
+    assert np.allclose(insole_label_floor(steady, rng, exact), 0.0)
+    t = np.arange(500) / 50.0
+    grf = np.stack([np.maximum(0, 450 * np.sin(2 * np.pi * t)), np.maximum(0, -450 * np.sin(2 * np.pi * t))], 1)
+    floor = insole_label_floor(grf, rng, draws=64)
+    best = np.mean([simulate_insole(grf, rng)[0] for _ in range(64)], axis=0)  # E[label | true force]
+    fresh = np.stack([simulate_insole(grf, rng)[0] for _ in range(16)])
+    rmse = np.sqrt(((fresh - best) ** 2).mean(axis=(0, 1)))
+    np.testing.assert_allclose(rmse, np.sqrt(floor.mean(0)), rtol=0.1)
+    assert np.all(rmse > 3.0)  # biases, gains and heel saturation: several N no model of the force removes
+    with pytest.raises(ValueError, match="draws"):
+        insole_label_floor(grf, rng, draws=1)
 
 
 def test_several_files_read_as_one(tmp_path, session):

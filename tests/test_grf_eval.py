@@ -63,6 +63,11 @@ def test_split_all_evaluates_a_new_file_whole_with_breakdowns(files, capsys):
     assert "pair=high_heel/wood*" in text and "mode=" not in text
     assert main(["eval-grf", str(root / "run"), new, "--split", "all", "--breakdown"]) == 0
     assert "pair=" not in capsys.readouterr().out
+    # scored against insole labels of data holding the true force: the label's own floor is reported
+    assert main(["eval-grf", str(root / "run"), new, "--split", "all", "--target", "grf_insole", "--json", str(out_json)]) == 0
+    assert "insole label floor" in capsys.readouterr().out
+    floor = json.loads(out_json.read_text())["run"]["label_floor_rmse"]
+    assert set(floor) == {"left", "right"} and all(v > 0 for v in floor.values())
 
 
 def test_landing_mask_marks_touchdown_and_next_step_within_sessions():

@@ -157,7 +157,7 @@ def _eval(args: argparse.Namespace) -> int:
     from quietwalk_warp.io import atomic_write_json
 
     from .evaluate import checkpoints_in, evaluate_checkpoint, plot_predictions
-    from .report import format_peak_table, format_seed_table, format_table, summarise_seeds
+    from .report import format_label_floor, format_peak_table, format_seed_table, format_table, summarise_seeds
 
     from quietwalk_warp.models import grf_model_path
 
@@ -178,6 +178,8 @@ def _eval(args: argparse.Namespace) -> int:
     peak = format_peak_table(results)
     if peak:
         print_(peak)
+    if floor := format_label_floor(results):
+        print_(floor)
     summary = summarise_seeds(results)
     if summary:
         print_(format_seed_table(summary))

@@ -67,6 +67,7 @@ class EvalResult:
     peak: dict[str, dict] = field(default_factory=dict)
     unseen_pairings: list[str] = field(default_factory=list)
     split: str = "test"
+    label_floor: dict[str, float] = field(default_factory=dict)  # foot -> RMSE [N] no predictor can beat
 
     def to_dict(self) -> dict:
         out = {"split": self.split, "overall": self.overall, "per_mode": self.per_mode}
@@ -75,6 +76,8 @@ class EvalResult:
             out["pairings_not_in_training"] = self.unseen_pairings
         if self.peak:
             out["peak"] = self.peak
+        if self.label_floor:
+            out["label_floor_rmse"] = self.label_floor
         return out
 
 
@@ -150,6 +153,16 @@ def landing_mask(force: np.ndarray, session: np.ndarray, threshold: float = LAND
     return touch | after
 
 
+def insole_label_rmse_floor(sessions: list, draws: int = 32, seed: int = 0) -> dict[str, float]:
+    """Per foot, the RMSE against insole labels that no predictor of the force can go below (``insole_label_floor``:
+    the label's spread over insole draws at the session's true force), over every step of ``sessions``."""
+    from .insole import insole_label_floor
+
+    rng = np.random.default_rng(seed)
+    floor = np.concatenate([insole_label_floor(s.arrays["grf"], rng, draws=draws) for s in sessions])
+    return {foot: float(np.sqrt(floor[:, i].mean())) for i, foot in enumerate(("left", "right"))}
+
+
 def evaluate_checkpoint(
     checkpoint: str | Path,
     data: str | Path | GRFDataset,
@@ -192,6 +205,8 @@ def evaluate_checkpoint(
         label = np.asarray([lookup[sid] for sid in session], dtype=object)
         names = sorted(set(lookup.values()))
         result.groups[name] = {g: grf_metrics(pred[label == g], truth[label == g]) for g in names}
+    if target == "grf_insole" and all("grf" in s.arrays for s in sessions):
+        result.label_floor = insole_label_rmse_floor(sessions)
     seen = training_pairings(ckpt, dataset)
     if seen is not None and "pairing" in result.groups:
         result.unseen_pairings = sorted(set(result.groups["pairing"]) - seen)

@@ -112,3 +112,26 @@ def simulate_insole(
             reading = np.round(reading / model.quant_step_n) * model.quant_step_n
         cells[:, foot] = reading
     return cells.sum(axis=2).astype(np.float32), cells.astype(np.float32)
+
+
+def insole_label_floor(
+    grf: np.ndarray, rng: np.random.Generator, model: InsoleModel | None = None, draws: int = 32
+) -> np.ndarray:
+    """The part of an insole label no predictor can know: its variance over insole draws at a fixed true force.
+
+    A predictor that knows the true force exactly and the sensor model, but not the session's drawn gains, biases and
+    noise, is best off predicting the mean reading; its squared error against one label is then this variance. So the
+    RMSE of any predictor against insole labels is at least ``sqrt(mean(floor))`` (per foot), and a target below that
+    cannot be met by learning the force.
+
+    Args:
+        grf: (T, 2) true vertical GRF per foot [N] (one recording session, as for :func:`simulate_insole`).
+        draws: insole sessions drawn (>= 2).
+
+    Returns:
+        (T, 2) variance of the label [N^2].
+    """
+    if not (isinstance(draws, int) and draws >= 2):
+        raise ValueError(f"insole_label_floor: draws must be an int >= 2, got {draws!r}")
+    readings = np.stack([simulate_insole(grf, rng, model)[0] for _ in range(draws)]).astype(np.float64)
+    return readings.var(axis=0, ddof=1)

@@ -83,6 +83,14 @@ def format_peak_table(results: dict) -> str:
                      + _header("comparison", width) + [_row(n, g, m, width) for n, g, m in rows])  # fmt: skip
 
 
+def format_label_floor(results: dict) -> str:
+    """The insole label's own floor (``EvalResult.label_floor``: the RMSE no force predictor can beat), one line per
+    distinct value; "" when no run was scored against insole labels of data holding the true force."""
+    floors = {tuple(round(res.label_floor[f], 2) for f in FEET) for res in results.values() if getattr(res, "label_floor", None)}
+    return "\n".join(f"insole label floor (its noise at the true force; no predictor's RMSE goes below): "
+                     f"L {left:.2f} N, R {right:.2f} N" for left, right in sorted(floors))  # fmt: skip
+
+
 def summarise_seeds(results: dict) -> dict[str, dict]:
     """Mean and std (over seeds, ddof 0) of each foot's RMSE, MAE [N] and R^2 per config of seeded runs
     ("C1/seed0", "C1/seed1", ...): {config: {"seeds": [names], "left": {"rmse": {"mean", "std"}, ...}, ...}}.
