@@ -21,6 +21,7 @@
 #   bash tools/gpu_session.sh sweep            # raw vs env at 4,096 worlds under several solver settings
 #   bash tools/gpu_session.sh grf SECONDS      # GRF PINN training piece on the GPU (datasets staged in /tmp/data)
 #   bash tools/gpu_session.sh grfab SECONDS    # the C1-C5 ablation (five processes) + a warm-started long run, at once
+#   bash tools/gpu_session.sh table1 SECONDS   # Table I with seeds: collect grf_walk_v7 on the device, C1-C5 x 3 seeds
 #   bash tools/gpu_session.sh cache            # the Warp kernel cache (ours included) -> $OUT, for the next prepare.sh
 #   bash tools/gpu_session.sh grfc             # the GRF predictor with torch.compile + CUDA graph
 #   bash tools/gpu_session.sh profile          # the env step's torch ops and their device times at 4,096 worlds
@@ -178,6 +179,34 @@ case "$mode" in
     (cd /tmp/qw && find "$ab" "$long" \( -name "*.json" -o -name best.pt \) > /tmp/qw/files.txt \
       && ls "$long/last.pt" ab_*.log long.log >> /tmp/qw/files.txt 2>/dev/null; tar cf "$OUT/grf_runs.tar" -T /tmp/qw/files.txt)
     ls -la "$OUT/grf_runs.tar"   # here: tar xf grf_runs.tar -C .gpu/grf (resume) or -C runs/
+    ;;
+  table1)
+    # Table I with seeds in one call: the five grf_walk_v7 files collected on the device by their recorded commands
+    # (docs/results/grf_walk_v7_data.json; all five at once, into /tmp/data, kept on a warm machine), then C1..C5 x
+    # SEEDS seeds of the GRF_RECIPE (train-grf --ablation --seeds --jobs, resumable in /tmp/qw/table1), then eval-grf
+    # with the seed table -> $OUT/table1.json, table1.txt and table1.tar (the JSON and log of every run)
+    secs=${2:-540}; start=$SECONDS
+    mkdir -p /tmp/data /tmp/qw; seed=701; cpids=()
+    for mode in forward backward lateral turn mixed; do
+      f=/tmp/data/grf_walk_v7_$mode.h5
+      [ -f "$f" ] || OMP_NUM_THREADS=2 python -m quietwalk_warp.cli collect "$f" --policy checkpoints/g1-flat/checkpoint.pt \
+        --modes $mode --num-envs 16 --seconds "${COLLECT_S:-20}" --seed $seed --test-worlds 4 --device "${DEVICE:-cuda:0}" \
+        --footwear barefoot skate_shoe sneaker high_heel --surface concrete wood carpet yoga_mat asphalt \
+        --test-footwear barefoot skate_shoe sneaker high_heel --test-surface wood carpet yoga_mat asphalt \
+        > "/tmp/qw/collect_$mode.log" 2>&1 & cpids+=($!)
+      seed=$((seed + 1))
+    done
+    wait "${cpids[@]}" 2>/dev/null
+    echo "collected in $((SECONDS - start)) s: $(ls /tmp/data/grf_walk_v7_*.h5 | wc -l) files"
+    left=$((secs - (SECONDS - start) - 60))
+    timeout "$left" python -m quietwalk_warp.cli train-grf /tmp/data/grf_walk_v7_*.h5 --out /tmp/qw/table1 --ablation \
+      --seeds "${SEEDS:-3}" --jobs "${JOBS:-15}" --epochs "${GRF_EPOCHS:-12}" --steps-per-epoch "${GRF_STEPS:-50}" \
+      --lr-decay-epochs "${GRF_DECAY:-6}" --batch-size 512 --lr 1e-3 --config "${GRF_RECIPE:-c1_peak}" --device "${DEVICE:-cuda:0}" \
+      2>&1 | grep -v "^Module" | tail -40
+    echo "trained by $((SECONDS - start)) s"
+    python -m quietwalk_warp.cli eval-grf /tmp/qw/table1 /tmp/data/grf_walk_v7_*.h5 --breakdown --device "${DEVICE:-cuda:0}" \
+      --json "$OUT/table1.json" 2>&1 | grep -v "^Module" | tee "$OUT/table1.txt" | tail -12
+    (cd /tmp/qw && find table1 \( -name "*.json" -o -name train.log \) | tar cf "$OUT/table1.tar" -T -)
     ;;
   profile)
     python -m quietwalk_warp.cli bench profile --device cuda:0 --num-envs "${COUNTS:-4096}" --profile-steps 20 \
