@@ -200,8 +200,8 @@ case "$mode" in
     echo "collected in $((SECONDS - start)) s: $(ls /tmp/data/grf_walk_v7_*.h5 | wc -l) files"
     left=$((secs - (SECONDS - start) - 60))
     timeout "$left" python -m quietwalk_warp.cli train-grf /tmp/data/grf_walk_v7_*.h5 --out /tmp/qw/table1 --ablation \
-      --seeds "${SEEDS:-3}" --jobs "${JOBS:-15}" --epochs "${GRF_EPOCHS:-12}" --steps-per-epoch "${GRF_STEPS:-50}" \
-      --lr-decay-epochs "${GRF_DECAY:-6}" --batch-size 512 --lr 1e-3 --config "${GRF_RECIPE:-c1_peak}" --device "${DEVICE:-cuda:0}" \
+      --seeds "${SEEDS:-3}" --jobs "${JOBS:-15}" --epochs "${GRF_EPOCHS:-20}" --steps-per-epoch "${GRF_STEPS:-50}" \
+      --lr-decay-epochs "${GRF_DECAY:-10}" --batch-size 512 --lr 1e-3 --config "${GRF_RECIPE:-c1_peak}" --device "${DEVICE:-cuda:0}" \
       2>&1 | grep -v "^Module" | tail -40
     echo "trained by $((SECONDS - start)) s"
     python -m quietwalk_warp.cli eval-grf /tmp/qw/table1 /tmp/data/grf_walk_v7_*.h5 --breakdown --device "${DEVICE:-cuda:0}" \
