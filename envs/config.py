@@ -212,7 +212,7 @@ class G1EnvConfig:
     # torch.compile the whole torch side of the step (rewards, terminations, resets, commands, observations; the Warp
     # physics, reset kernels and a GRF provider stay eager, as graph breaks): fewer, fused kernels for the step graph
     # (opt-in: it roughly halves the torch side on a GPU but is slower on the CPU, where its CPU-only host-sync
-    # shortcuts break the graphs; docs/bench/h100_substep_modes_compile_s9_2026-12-13.json)
+    # shortcuts break the graphs; docs/bench/h100_substep_modes_compile_2026-12-13.json)
     compile_step: bool = False
     solver_iterations: int = 10
     solver_ls_iterations: int = 20
