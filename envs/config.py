@@ -108,6 +108,9 @@ class GaitConfig:
     stance_fraction: float = 0.55  # [-] share of the period a foot is scheduled on the ground (double support 10 %)
     swing_height: float = 0.08  # [m] peak sole clearance of the swing reference h(s) = height * sin(pi s)
     stand_command: float = 0.1  # command norm [m/s or rad/s] below which the schedule is "both feet down"
+    period_fast: float = 0.0  # [s] the stride at planar command speeds >= speeds[1] (0: ``period`` at every speed)
+    speeds: tuple[float, float] = (1.0, 1.5)  # [m/s] ``period`` up to the first, ``period_fast`` from the second,
+    # linear between: a longer step alone cannot reach 1.5 m/s at a 0.8 s stride (0.6 m steps for the G1's legs)
 
 
 @dataclass
@@ -322,6 +325,11 @@ class G1EnvConfig:
             _positive_float(getattr(g, name), f"gait.{name}")
         if not 0.0 < g.stance_fraction < 1.0:
             raise ValueError(f"gait.stance_fraction: must lie in (0, 1), got {g.stance_fraction}")
+        if not (isinstance(g.period_fast, (int, float)) and math.isfinite(g.period_fast) and g.period_fast >= 0):
+            raise ValueError(f"gait.period_fast: expected a finite number >= 0 (0: off), got {g.period_fast!r}")
+        lo, hi = _pair(g.speeds, "gait.speeds")
+        if g.period_fast > 0 and not 0 <= lo < hi:
+            raise ValueError(f"gait.speeds: expected (low, high) with 0 <= low < high [m/s], got {g.speeds!r}")
         self.domain_rand.validate()
         return self
 

@@ -22,7 +22,7 @@ from ..kernels.impact import impact_reward
 from . import g1_model
 from .config import G1EnvConfig
 from .domain_rand import DomainRandomizer
-from .gait import FOOT_PHASE_OFFSET, clock_observation
+from .gait import FOOT_PHASE_OFFSET, advance_phase, clock_observation
 from .rewards import REWARD_TERMS
 from .sim import G1Sim
 from .step_graph import StepGraph
@@ -154,6 +154,7 @@ class G1Env(EnvViews, EpisodeLog, VecEnv):
         self.touchdown_window = z(n, 2)
         self.terminated = z(n, dtype=torch.bool)
         self.episode_length_buf = z(n, dtype=torch.long)
+        self.gait_phase = z(n)  # (N,) the gait clock's phase in [0, 1) (envs.gait)
         self.impact_alpha = wp.to_torch(self.sim.impact_alpha)  # (N,) [1/N^2], read by the graph (write in place)
         self._impact_reward_gt = wp.to_torch(self.sim.impact_reward_gt)
         self._policy_hist = z(n, cfg.history_length, self._policy_frame_dim())
@@ -242,6 +243,7 @@ class G1Env(EnvViews, EpisodeLog, VecEnv):
         self.qdd.copy_((self.qd - self._qd_prev) / self.dt)
         self._qd_prev.copy_(self.qd)
         self.episode_length_buf += 1
+        advance_phase(self)
         self._update_contacts()
 
         # NaN / inf anywhere in a world's q make its sum non-finite; in qd they fail the speed check (NaN < x is False)
@@ -347,7 +349,7 @@ class G1Env(EnvViews, EpisodeLog, VecEnv):
         target = self.q if cfg.action_mode == "delta" else self.default_q
         self._q_des_hist.copy_(torch.where(m[None], target[None], self._q_des_hist))
         self.domain_rand.sample(mask)
-        for t in (self.contact, self.episode_length_buf, self._command_timer, self.episode_sums):
+        for t in (self.contact, self.episode_length_buf, self.gait_phase, self._command_timer, self.episode_sums):
             zero(t)
         frame, proprio = self._frames()
         self._policy_hist.copy_(

@@ -11,6 +11,8 @@ from typing import TYPE_CHECKING
 import torch
 import warp as wp
 
+from .gait import sync_phase
+
 if TYPE_CHECKING:  # pragma: no cover
     from .g1 import G1Env
 
@@ -20,7 +22,7 @@ SNAPSHOT = ("_joint_q", "_joint_qd", "_body_q", "q_des", "torque", "grf", "grf_m
             "episode_length_buf", "impact_alpha", "proprio_history", "non_finite_resets")  # fmt: skip
 """Env buffers every snapshot holds."""
 SNAPSHOT_SINCE_V2 = ("torque_history", "input_history", "imu_acc", "_base_vel_world_prev", "_q_des_hist",
-                     "_sole_vz_prev", "touchdown_window")
+                     "_sole_vz_prev", "touchdown_window", "gait_phase")
 """Buffers absent from (or shaped otherwise in) snapshots written before they existed: left as they are."""
 
 
@@ -59,6 +61,8 @@ def load_env_state(env: G1Env, d: dict) -> None:
     for k in SNAPSHOT_SINCE_V2:
         if k in d and tuple(d[k].shape) == tuple(getattr(env, k).shape):
             getattr(env, k).copy_(d[k].to(dev))
+    if "gait_phase" not in d:  # saved before the clock had a phase of its own: from the episode time
+        sync_phase(env)
     env.domain_rand.load_state_dict(d.get("domain_rand", {}))
     prev = d.get("_sensed_prev")
     if prev is not None and env._sensed_prev is not None and prev.shape == env._sensed_prev.shape:

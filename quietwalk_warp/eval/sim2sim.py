@@ -58,7 +58,9 @@ class MujocoG1:
         self.history = int(obs.get("history_length", 6))
         names = [e["name"] for e in obs.get("frame", [])]
         self.clock = "gait_clock" in names or int(obs.get("frame_size", 96)) == 98
-        self.period = float((layout.get("gait") or {}).get("period", 0.8))
+        gait = layout.get("gait") or {}
+        self.period, self.period_fast = float(gait.get("period", 0.8)), float(gait.get("period_fast", 0.0))
+        self.speeds = tuple(float(v) for v in gait.get("speeds", (1.0, 1.5)))
         self.feet = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, n) for n in robot.FOOT_BODIES]
         self.q0 = robot.DEFAULT_POSE.astype(np.float64)
         self.ground_clearance = float(ground_clearance)
@@ -83,7 +85,7 @@ class MujocoG1:
         if self.ground_clearance > 0:  # the env's reset lift, so both start from the same height
             d.qpos[2] += max(0.0, self.ground_clearance - self.lowest_foot_point())
             self.mj.mj_forward(m, d)
-        self.steps, self.action = 0, np.zeros(robot.NUM_JOINTS)
+        self.steps, self.phase, self.action = 0, 0.0, np.zeros(robot.NUM_JOINTS)
         self.command = np.zeros(3)
         frame = self.frame()
         self.frames = [frame] * self.history  # a reset fills the history with the reset frame
@@ -99,8 +101,7 @@ class MujocoG1:
         parts = [d.qpos[self.qadr] - self.q0, d.qvel[self.vadr], d.qvel[3:6], rot.T @ np.array([0.0, 0.0, -1.0]),
                  self.command, self.action]  # fmt: skip
         if self.clock:
-            phi = (self.steps * self.dt / self.period) % 1.0
-            parts.append([math.sin(2 * math.pi * phi), math.cos(2 * math.pi * phi)])
+            parts.append([math.sin(2 * math.pi * self.phase), math.cos(2 * math.pi * self.phase)])
         return np.concatenate(parts).astype(np.float32)
 
     def observation(self) -> np.ndarray:
@@ -117,6 +118,16 @@ class MujocoG1:
                     self.mj.mj_contactForce(self.m, self.d, i, f)
                     out[k] += abs(c.frame[2] * f[0])  # normal force's vertical part (frame row 0 is the normal)
         return out
+
+    def clock_phase(self) -> float:
+        """The gait clock's phase after this step, written from the export's layout (not the env's code): frac(t /
+        period) at one period; with ``period_fast`` the phase integrates dt / period at the planar command speed
+        (``period`` up to speeds[0], ``period_fast`` from speeds[1], linear between)."""
+        if not self.period_fast > 0:
+            return (self.steps * self.dt / self.period) % 1.0
+        lo, hi = self.speeds
+        s = min(max((float(np.hypot(*self.command[:2])) - lo) / (hi - lo), 0.0), 1.0)
+        return (self.phase + self.dt / (self.period + s * (self.period_fast - self.period))) % 1.0
 
     def sole(self) -> tuple[np.ndarray, np.ndarray]:
         """((2, 3) world position [m], (2, 3) world velocity [m/s]) of each sole centre."""
@@ -145,6 +156,7 @@ class MujocoG1:
             f = self.foot_forces()
             fmax, fsum = np.maximum(fmax, f), fsum + f
         self.action, self.steps = a, self.steps + 1
+        self.phase = self.clock_phase()
         self.frames = self.frames[1:] + [self.frame()]
         rot = self._rot()
         pos, vel = self.sole()

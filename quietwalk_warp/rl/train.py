@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from ..envs.gait import sync_phase
 from ..io import UnsafeFileError, atomic_torch_save, atomic_write_json, git_revision, previous_path, safe_torch_load
 from .config import TrainConfig
 from .curriculum import Curriculum
@@ -205,6 +206,7 @@ class Trainer:
         end = cfg.max_iterations if iterations is None else min(cfg.max_iterations, self.iteration + iterations)
         if not self._started and cfg.init_at_random_ep_len:
             env.episode_length_buf.copy_(torch.randint_like(env.episode_length_buf, high=int(env.max_episode_length)))
+            sync_phase(env)  # the gait clock at the random episode times
         self._started = True
         runner.logger.init_logging_writer()
         alg.train_mode()
