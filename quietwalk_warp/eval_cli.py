@@ -139,7 +139,7 @@ def run_sim2sim(args) -> int:
 
     seconds, trials = (2.0, 1) if args.tiny else (args.seconds, args.trials)
     report = compare(args.policy, command=tuple(args.command), seconds=seconds, settle_s=min(args.settle, seconds / 2),
-                     trials=trials, surface=args.surface, seed=args.seed)  # fmt: skip
+                     trials=trials, surface=args.surface, seed=args.seed, collisions=args.collisions)  # fmt: skip
     if args.json:
         atomic_write_json(args.json, report)
     print(json.dumps(report, indent=2))
@@ -290,6 +290,9 @@ def register(sub) -> None:
     p.add_argument("--trials", type=int, default=1, help="env worlds (MuJoCo C runs one)")
     p.add_argument("--surface", default="flat", help="floor of both simulators (default flat: MuJoCo's contact)")
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--collisions", choices=("feet", "mjcf"), default="feet",
+                   help="MuJoCo C's collision set: feet (the env's: foot spheres vs floor) or mjcf (every link's mesh, "
+                        "self-collision included, which the env does not model)")  # fmt: skip
     p.add_argument("--tiny", action="store_true", help="2 s (CI on the CPU)")
     p.add_argument("--json", default=None, help="write the report here")
     p.set_defaults(func=run_sim2sim)

@@ -109,3 +109,77 @@ def test_sim2sim_runs_a_second_and_matches_the_envs_first_observations():
     torch.testing.assert_close(torch.as_tensor(mj["obs"][:6]), torch.stack(seen), atol=1e-3, rtol=0)
     v = mj["base_lin_vel"][25:, 0, 0].mean()
     assert 0.8 < v < 1.5  # it walks forward in MuJoCo C too
+
+
+def _colliding_geoms(m, mjw=None):
+    """[(body, type, condim, priority, pos, radius, friction, solref, solimp, margin)] of the robot's colliding geoms,
+    and the colliding world geoms' types: from a MuJoCo model (``mjw``: mujoco_warp's per-world values, world 0)."""
+    import mujoco
+
+    from quietwalk_warp.robot import FOOT_BODIES
+
+    def field(name):
+        v = getattr(m, name)
+        w = None if mjw is None else getattr(mjw, name, None)
+        w = None if w is None else w.numpy()
+        return w[0] if w is not None and w.ndim == v.ndim + 1 else v
+
+    f = {k: field(k) for k in ("geom_pos", "geom_size", "geom_friction", "geom_solref", "geom_solimp", "geom_margin")}
+    robot, world = [], []
+    for g in range(m.ngeom):
+        if not (m.geom_contype[g] or m.geom_conaffinity[g]):
+            continue
+        body = mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, int(m.geom_bodyid[g])) or "world"
+        if m.geom_bodyid[g] == 0:
+            world.append(int(m.geom_type[g]))
+            continue
+        body = next((name for name in FOOT_BODIES if body.endswith(name)), body)  # the env's names are paths
+        values = np.concatenate([f["geom_pos"][g], f["geom_size"][g][:1], f["geom_friction"][g], f["geom_solref"][g],
+                                 f["geom_solimp"][g], [f["geom_margin"][g]]])  # fmt: skip
+        robot.append((body, int(m.geom_type[g]), int(m.geom_condim[g]), int(m.geom_priority[g]),
+                      *(round(float(v), 6) for v in values)))  # fmt: skip
+    return sorted(robot), sorted(world)
+
+
+def test_sim2sim_collides_what_the_env_collides():
+    """MuJoCo C's collision set is the env's (the 4 foot spheres per foot, their contact parameters, against the
+    floor): with the MJCF's meshes the D1's swing foot struck the other shank and read as a touchdown."""
+    from quietwalk_warp.eval.cells import Cell, build_env
+    from quietwalk_warp.eval.sim2sim import MujocoG1
+    from quietwalk_warp.policies import load_policy
+
+    pol = load_policy(MODELS / "d1_policy.pt")
+    env = build_env(pol, [Cell("s", (1.2, 0.0, 0.0), "barefoot", "flat")], trials=1, seconds=1.0)
+    env_geoms = _colliding_geoms(env.sim.solver.mj_model, env.sim.solver.mjw_model)
+    mj = MujocoG1(pol.layout).m
+    assert len(env_geoms[0]) == 8 and env_geoms[1] == [0]  # 8 foot spheres, one plane
+    assert _colliding_geoms(mj) == env_geoms
+    robot = np.flatnonzero(mj.geom_bodyid > 0)
+    ct, ca = mj.geom_contype[robot], mj.geom_conaffinity[robot]
+    assert not ((ct[:, None] & ca[None, :]) | (ca[:, None] & ct[None, :])).any()  # no robot-robot pair collides
+
+
+def test_sim2sim_self_collision_is_not_a_touchdown():
+    """The env's collision set (default): no short swings. The MJCF's (``collisions="mjcf"``): the D1's right foot
+    strikes the left shank in its first swing (steps 49-50), a self-contact, not a floor contact."""
+    from quietwalk_warp.eval.gait import swing_duration_s
+    from quietwalk_warp.eval.sim2sim import CONTACT_THRESHOLD, mujoco_rollout
+    from quietwalk_warp.policies import load_policy
+
+    pol = load_policy(MODELS / "d1_policy.pt")
+    feet = mujoco_rollout(pol, np.array([1.2, 0.0, 0.0]), 60)
+    contact = feet["grf_max"] > CONTACT_THRESHOLD  # (T, 1, 2)
+    swings = [b - a for f in (0, 1) for a, b in _interior_runs(~contact[:, 0, f])]
+    assert swings and min(swings) * feet["dt"] >= 0.25, swings  # was a 9-step (0.18 s) swing cut by a scuff
+    assert float(swing_duration_s(contact, feet["dt"])[0]) >= 0.3
+    assert not (feet["self_contact_n"] > 0).any()
+    mesh = mujoco_rollout(pol, np.array([1.2, 0.0, 0.0]), 60, collisions="mjcf")
+    hit = np.flatnonzero(mesh["self_contact_n"][:, 0] > 100.0)
+    assert hit.size and 40 < hit[0] < 60  # the clash the env cannot see
+    assert not (mesh["grf_max"][hit, 0, 1] > CONTACT_THRESHOLD).any()  # the striking foot is in the air
+
+
+def _interior_runs(mask):
+    m = np.concatenate([[False], mask, [False]]).astype(np.int8)
+    d = np.diff(m)
+    return [(a, b) for a, b in zip(np.flatnonzero(d == 1), np.flatnonzero(d == -1)) if a > 0 and b < len(mask)]

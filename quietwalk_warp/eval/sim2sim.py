@@ -6,6 +6,13 @@ The MuJoCo side rebuilds everything from the robot facts and the policy's layout
 the gains of ``robot.gains_per_joint``, 500 Hz physics under a 50 Hz policy, and the observation frame
 [q - q0, qd, pelvis angular velocity, projected gravity, command, last action (, gait clock)] with its history,
 oldest frame first. Both start from the default pose at rest, the command held, no noise, no latency.
+
+Collisions (``collisions``): ``"feet"`` (default) is the env's set: the feet's collision spheres against the floor
+and nothing else (the env imports the MJCF without its ``collision`` class meshes and filters self-collisions,
+``envs.sim_build.build_g1_builder``). ``"mjcf"`` keeps the MJCF's own set, every link's collision geom, colliding
+with the floor and with each other (non-adjacent bodies), which the env does not model: with it the shipped D1's
+swing foot strikes the other leg's shank mid-swing (``self_contact_n``). The feet's force (``grf_max`` /
+``grf_mean``) is their contact with the floor only, in both.
 """
 
 from __future__ import annotations
@@ -21,20 +28,29 @@ from .gait import gait_metrics
 from .observers import GRAVITY
 
 CONTACT_THRESHOLD = 1.0  # [N] per-foot vertical force above which a foot is in contact (the env's default)
+COLLISIONS = ("feet", "mjcf")
+"""``MujocoG1(collisions=...)``: the env's set (the feet's spheres against the floor) or the MJCF's (every geom)."""
 
 
 class MujocoG1:
     """The G1 in MuJoCo C with a ground plane, stepped under a policy exactly as the layout JSON says."""
 
-    def __init__(self, layout: dict, *, mjcf: str | None = None, ground_clearance: float = 0.0):
+    def __init__(self, layout: dict, *, mjcf: str | None = None, ground_clearance: float = 0.0,
+                 collisions: str = "feet"):  # fmt: skip
         """``ground_clearance`` [m]: lift the reset pose until the lowest foot sphere is this far above the plane,
-        as the env's ``reset_ground_clearance`` does (0: the plain default pelvis height)."""
+        as the env's ``reset_ground_clearance`` does (0: the plain default pelvis height). ``collisions``: one of
+        ``COLLISIONS`` (the module docstring)."""
         import mujoco
 
-        self.mj = mujoco
+        if collisions not in COLLISIONS:
+            raise ValueError(f"collisions: expected one of {COLLISIONS}, got {collisions!r}")
+        self.mj, self.collisions = mujoco, collisions
         spec = mujoco.MjSpec.from_file(str(robot.g1_mjcf_path(mjcf)))
-        spec.worldbody.add_geom(type=mujoco.mjtGeom.mjGEOM_PLANE, size=[50, 50, 0.1], friction=[0.6, 0.005, 1e-4])
+        floor = spec.worldbody.add_geom(type=mujoco.mjtGeom.mjGEOM_PLANE, size=[50, 50, 0.1],
+                                        friction=[0.6, 0.005, 1e-4])  # fmt: skip
+        floor.name = "sim2sim_floor"
         m = spec.compile()
+        self.floor = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "sim2sim_floor")
         m.opt.timestep = float(layout.get("sim_dt", 0.002))
         m.opt.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST  # the env's solver_integrator default
         m.opt.iterations, m.opt.ls_iterations = 10, 20  # the env's solver_iterations / solver_ls_iterations
@@ -62,6 +78,15 @@ class MujocoG1:
         self.period, self.period_fast = float(gait.get("period", 0.8)), float(gait.get("period_fast", 0.0))
         self.speeds = tuple(float(v) for v in gait.get("speeds", (1.0, 1.5)))
         self.feet = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, n) for n in robot.FOOT_BODIES]
+        self.foot_geoms = [g for g in range(m.ngeom) if m.geom_bodyid[g] in self.feet
+                           and m.geom_type[g] == mujoco.mjtGeom.mjGEOM_SPHERE
+                           and (m.geom_contype[g] or m.geom_conaffinity[g])]  # fmt: skip
+        if not self.foot_geoms:
+            raise ValueError(f"sim2sim: the MJCF has no colliding spheres on {robot.FOOT_BODIES}")
+        if collisions == "feet":  # the env's set: foot spheres (contype 1) hit the floor (conaffinity 1), no other pair
+            m.geom_contype[:] = m.geom_conaffinity[:] = 0
+            m.geom_contype[self.foot_geoms] = 1
+            m.geom_conaffinity[self.floor] = 1
         self.q0 = robot.DEFAULT_POSE.astype(np.float64)
         self.ground_clearance = float(ground_clearance)
         self.reset()
@@ -69,11 +94,7 @@ class MujocoG1:
     def lowest_foot_point(self) -> float:
         """[m] the lowest point of the feet's collision spheres (centre z - radius) at the current pose."""
         m, d = self.m, self.d
-        sphere = self.mj.mjtGeom.mjGEOM_SPHERE
-        colliding = lambda g: m.geom_contype[g] or m.geom_conaffinity[g]  # noqa: E731
-        z = [d.geom_xpos[g, 2] - m.geom_size[g, 0] for g in range(m.ngeom)
-             if m.geom_bodyid[g] in self.feet and m.geom_type[g] == sphere and colliding(g)]  # fmt: skip
-        return float(min(z)) if z else 0.0
+        return float(min(d.geom_xpos[g, 2] - m.geom_size[g, 0] for g in self.foot_geoms))
 
     def reset(self) -> None:
         m, d = self.m, self.d
@@ -107,17 +128,23 @@ class MujocoG1:
     def observation(self) -> np.ndarray:
         return np.concatenate(self.frames)
 
-    def foot_forces(self) -> np.ndarray:
-        """(2,) [N] vertical contact force on each foot's body (all its contacts)."""
-        f, out = np.zeros(6), np.zeros(2)
+    def foot_forces(self) -> tuple[np.ndarray, float]:
+        """((2,) [N] vertical force of the floor on each foot's body, [N] the total normal force of the contacts
+        between two of the robot's own geoms (0 unless ``collisions="mjcf"``))."""
+        f, out, own = np.zeros(6), np.zeros(2), 0.0
         for i in range(self.d.ncon):
             c = self.d.contact[i]
-            b1, b2 = self.m.geom_bodyid[c.geom1], self.m.geom_bodyid[c.geom2]
+            if c.efc_address < 0:  # detected but not in the solver (no force)
+                continue
+            self.mj.mj_contactForce(self.m, self.d, i, f)
+            if self.floor not in (c.geom1, c.geom2):
+                own += f[0]
+                continue
+            b = self.m.geom_bodyid[c.geom2 if c.geom1 == self.floor else c.geom1]
             for k, foot in enumerate(self.feet):
-                if foot in (b1, b2):
-                    self.mj.mj_contactForce(self.m, self.d, i, f)
+                if b == foot:
                     out[k] += abs(c.frame[2] * f[0])  # normal force's vertical part (frame row 0 is the normal)
-        return out
+        return out, float(own)
 
     def clock_phase(self) -> float:
         """The gait clock's phase after this step, written from the export's layout (not the env's code): frac(t /
@@ -141,37 +168,40 @@ class MujocoG1:
 
     def step(self, action: np.ndarray, command) -> dict:
         """One control step: PD targets from ``action`` (29,), ``decimation`` physics steps with the PD each substep.
-        Returns this step's record (the max / mean over substeps of the foot forces, the state after it)."""
+        Returns this step's record (the max / mean over substeps of the floor's force on each foot, the max of the
+        robot's self-contact force ``self_contact_n``, the state after it)."""
         m, d = self.m, self.d
         self.command = np.asarray(command, float)
         a = np.clip(np.nan_to_num(np.asarray(action, float)), -self.clip, self.clip)
         base = d.qpos[self.qadr].copy() if self.mode == "delta" else self.q0
         q_des = base + self.scale * a
-        fmax, fsum = np.zeros(2), np.zeros(2)
+        fmax, fsum, own = np.zeros(2), np.zeros(2), 0.0
         for _ in range(self.decimation):
             q, qd = d.qpos[self.qadr], d.qvel[self.vadr]
             d.qfrc_applied[:] = 0.0
             d.qfrc_applied[self.vadr] = np.clip(self.kp * (q_des - q) - self.kd * qd, -self.effort, self.effort)
             self.mj.mj_step(m, d)
-            f = self.foot_forces()
-            fmax, fsum = np.maximum(fmax, f), fsum + f
+            f, o = self.foot_forces()
+            fmax, fsum, own = np.maximum(fmax, f), fsum + f, max(own, o)
         self.action, self.steps = a, self.steps + 1
         self.phase = self.clock_phase()
         self.frames = self.frames[1:] + [self.frame()]
         rot = self._rot()
         pos, vel = self.sole()
         quat = d.qpos[3:7]
-        return {"grf_max": fmax, "grf_mean": fsum / self.decimation, "sole_pos": pos, "sole_vel": vel,
-                "base_lin_vel": rot.T @ d.qvel[:3], "base_ang_vel": d.qvel[3:6].copy(),
+        return {"grf_max": fmax, "grf_mean": fsum / self.decimation, "self_contact_n": own,
+                "sole_pos": pos, "sole_vel": vel, "base_lin_vel": rot.T @ d.qvel[:3],
+                "base_ang_vel": d.qvel[3:6].copy(),
                 "base_quat": np.array([quat[1], quat[2], quat[3], quat[0]]), "height": float(d.qpos[2]),
                 "projected_gravity": rot.T @ np.array([0.0, 0.0, -1.0]),
                 "tilt": math.acos(float(np.clip(-(rot.T @ [0, 0, -1.0])[2], -1, 1)))}  # fmt: skip
 
 
-def mujoco_rollout(policy, command, steps: int, *, mjcf: str | None = None) -> dict:
+def mujoco_rollout(policy, command, steps: int, *, mjcf: str | None = None, collisions: str = "feet") -> dict:
     """Run ``policy`` (``policies.Policy``) in MuJoCo C for ``steps`` control steps; returns stacked records (T, ...)
     with a world axis of 1 (T, 1, ...), the observations ``obs`` (T + 1, size) from the reset on, and ``fell``."""
-    sim = MujocoG1(policy.layout, mjcf=mjcf, ground_clearance=policy.env_config().reset_ground_clearance)
+    sim = MujocoG1(policy.layout, mjcf=mjcf, ground_clearance=policy.env_config().reset_ground_clearance,
+                   collisions=collisions)  # fmt: skip
     obs, rows, fell = [sim.observation()], [], False
     for _ in range(steps):
         a = policy(torch.as_tensor(obs[-1][None]))[0].numpy()
@@ -202,9 +232,12 @@ def _metrics(rec: dict, command, dt: float, settle: int, mass_kg: float) -> dict
 
 
 def compare(path: str | Path, *, command=(1.2, 0.0, 0.0), seconds: float = 10.0, settle_s: float = 2.0,
-            trials: int = 1, surface: str = "flat", seed: int = 0, mjcf: str | None = None) -> dict:  # fmt: skip
+            trials: int = 1, surface: str = "flat", seed: int = 0, mjcf: str | None = None,
+            collisions: str = "feet") -> dict:  # fmt: skip
     """The suite metrics of the exported policy at ``path`` in the env (world 0 of ``trials``) and in MuJoCo C, side
-    by side, with their differences and the issue's agreement targets (0.02 m/s, 5 % landing force)."""
+    by side, with their differences and the issue's agreement targets (0.02 m/s, 5 % landing force). ``collisions``:
+    MuJoCo C's collision set (``COLLISIONS``); ``self_contact_steps`` counts MuJoCo C's scored steps with a contact
+    between two robot geoms (0 with the env's set)."""
     from ..policies import load_policy
     from .cells import Cell, run_cells
     from .observers import world_mass_kg
@@ -219,7 +252,7 @@ def compare(path: str | Path, *, command=(1.2, 0.0, 0.0), seconds: float = 10.0,
                     settle_s=settle_s, seed=seed, env_overrides={"reset_joint_noise": 0.0},
                     on_env=lambda env: masses.append(float(world_mass_kg(env)[0])))  # fmt: skip
     env_m = {k: (float(v[0]) if np.ndim(v) == 1 else np.asarray(v[0]).tolist()) for k, v in run.worlds.items()}
-    mj = mujoco_rollout(pol, cmd, steps, mjcf=mjcf)
+    mj = mujoco_rollout(pol, cmd, steps, mjcf=mjcf, collisions=collisions)
     mj_m = _metrics(mj, cmd, mj["dt"], settle, mj["mass_kg"])
     mj_m["fell"] = bool(mj["fell"])
     keys = ["mean_velocity_error_m_s", "mean_yaw_rate_error_rad_s", "landing_force_n", "touchdowns_per_foot_per_s",
@@ -233,6 +266,7 @@ def compare(path: str | Path, *, command=(1.2, 0.0, 0.0), seconds: float = 10.0,
     land_rel = abs(mj_m["landing_force_n"] - env_m["landing_force_n"]) / max(env_m["landing_force_n"], 1e-9)
     return {
         "policy": str(path), "command": cmd.tolist(), "seconds": seconds, "settle_s": settle_s, "surface": surface,
+        "collisions": collisions, "self_contact_steps": int((mj["self_contact_n"][settle:] > CONTACT_THRESHOLD).sum()),
         "achieved_velocity": {"env": vel_env.tolist(), "mujoco": vel_mj.tolist(),
                               "diff_m_s": float(np.linalg.norm(vel_mj[:2] - vel_env[:2]))},
         "landing_force_rel_diff": float(land_rel), "fell": {"env": bool(env_m["fell"]), "mujoco": mj_m["fell"]},
