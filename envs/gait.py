@@ -39,8 +39,9 @@ def sync_phase(env: G1Env) -> None:
     """Set every world's phase from its episode time at its current command's period (after random episode-length
     starts, or a snapshot without a phase): exact for one period; for a speed-dependent one, the phase the world
     would have had under its current command since the episode began."""
-    t = env.episode_length_buf.float() * env.dt
-    torch.remainder(t / stride_period(env.cfg.gait, env.commands), 1.0, out=env.gait_phase)
+    gait, t = env.cfg.gait, env.episode_length_buf.float() * env.dt
+    period = stride_period(gait, env.commands) if gait.period_fast > 0 else gait.period
+    torch.remainder(t / period, 1.0, out=env.gait_phase)
 
 
 def advance_phase(env: G1Env) -> None:
