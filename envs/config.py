@@ -65,6 +65,9 @@ class RewardConfig:
             "stand_still": -1.0,
             "foot_slip": -0.25,
             "feet_orientation": -1.0,
+            # foot spheres against the other leg's shank capsule (off in D1/D2; e.g. -2000: 0.8 per second for a
+            # foot touching the other shank, with the 2 cm margin)
+            "leg_clearance": 0.0,
             "alive": 2.0,
             "termination": -100.0,
             "impact": 1.0,
@@ -83,6 +86,7 @@ class RewardConfig:
     # collision falls; a variant, reported as one)
     impact_scope: str = "all"
     soft_joint_limit: float = 0.9  # fraction of the joint range outside which joint_limits penalises
+    leg_clearance_margin: float = 0.02  # [m] foot-to-other-shank distance below which leg_clearance penalises
 
 
 @dataclass
@@ -310,6 +314,9 @@ class G1EnvConfig:
                 raise ValueError(f"rewards.weights[{k!r}]: must be finite, got {v}")
         for name in ("tracking_sigma", "upright_sigma", "air_time_target", "foot_clearance_target"):
             _positive_float(getattr(r, name), f"rewards.{name}")
+        margin = r.leg_clearance_margin
+        if not (isinstance(margin, (int, float)) and 0.0 <= margin < math.inf):
+            raise ValueError(f"rewards.leg_clearance_margin: expected a finite number >= 0 [m], got {margin!r}")
         if r.impact_alpha < 0 or not math.isfinite(r.impact_alpha):
             raise ValueError(f"rewards.impact_alpha: must be finite and >= 0, got {r.impact_alpha}")
         if r.impact_scope not in ("all", "touchdown"):

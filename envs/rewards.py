@@ -124,6 +124,16 @@ def contact_velocity(env: G1Env) -> torch.Tensor:
     return torch.sum(torch.square(env.touchdown_speed), dim=1)
 
 
+def leg_clearance(env: G1Env) -> torch.Tensor:
+    """Sum over feet of max(0, margin - d)^2 [m^2], d [m] the foot's signed distance to the other leg's shank
+    (``env.leg_clearance``: foot spheres against a capsule fitted to the knee-link mesh, < 0 inside it), margin
+    ``rewards.leg_clearance_margin`` [m]: 0 while both feet keep the margin, (margin + depth)^2 for a foot in the other
+    shank. The env collides no leg meshes, so without it a swing foot may pass through the stance shank (the
+    shipped D1's medial toe does, in MuJoCo C with the MJCF's meshes)."""
+    short = (env.cfg.rewards.leg_clearance_margin - env.leg_clearance).clamp(min=0.0)
+    return torch.sum(torch.square(short), dim=1)
+
+
 def feet_orientation(env: G1Env) -> torch.Tensor:
     """Sole tilt: |g_xy|^2 of gravity seen in each foot frame, summed over feet."""
     return torch.sum(torch.square(env.foot_gravity[:, :, :2]), dim=(1, 2))
@@ -150,6 +160,6 @@ REWARD_TERMS: dict[str, Callable] = {
     for f in (
         track_lin_vel_xy, track_ang_vel_z, upright, lin_vel_z, ang_vel_xy, joint_deviation, hip_deviation, energy,
         action_rate, joint_acc, joint_limits, feet_air_time, foot_slip, foot_clearance, gait_contact, swing_height,
-        stand_still, contact_velocity, feet_orientation, alive, termination, impact,
+        stand_still, contact_velocity, leg_clearance, feet_orientation, alive, termination, impact,
     )
 }  # fmt: skip

@@ -36,6 +36,27 @@ class EnvViews:
         return list(self.sim.foot_body)
 
     @property
+    def foot_spheres(self) -> torch.Tensor:
+        """(N, 2, K, 4) each world's foot collision spheres (left, right foot; K per foot): centre in the foot body's
+        frame [m] and radius [m], as its footwear set them. A view of the simulator's table (a footwear switch
+        rewrites it in place)."""
+        view = self.__dict__.get("_foot_spheres_view")
+        if view is None:
+            import warp as wp
+
+            view = self.__dict__["_foot_spheres_view"] = wp.to_torch(self.sim.foot_spheres)
+        return view
+
+    @property
+    def leg_clearance(self) -> torch.Tensor:
+        """(N, 2) [m] each foot's signed distance (sphere surface to capsule surface, < 0: penetration) to the OTHER
+        leg's shank, a capsule fitted to the MJCF's knee-link mesh, which the env does not collide
+        (``envs.leg_clearance``). A new tensor, computed from the current poses."""
+        from .leg_clearance import leg_clearance
+
+        return leg_clearance(self)
+
+    @property
     def sim_dt(self) -> float:
         """[s] the physics substep (``dt`` / ``cfg.decimation``); the per-substep buffers are sampled at 1 / sim_dt."""
         return float(self.cfg.sim_dt)

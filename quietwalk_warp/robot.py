@@ -32,6 +32,24 @@ FOOT_BODIES = ("left_ankle_roll_link", "right_ankle_roll_link")
 SOLE_CENTER = (0.035, 0.0, -0.035)
 """Sole centre in each ``*_ankle_roll_link`` frame [m]: the centre of the 4 menagerie foot spheres, on their
 lower surface (spheres at x -0.05/0.12, y +-0.025/0.03, z -0.03, radius 5 mm)."""
+SHANK_BODIES = ("left_knee_link", "right_knee_link")
+"""The shank links: each carries the MJCF's ``*_knee_link`` collision mesh, which the env does not collide."""
+ANKLE_PITCH_BODIES = ("left_ankle_pitch_link", "right_ankle_pitch_link")
+"""The shank's lower end: their body origins are the ankle pitch axes, (0, -+9.4e-5, -0.30001) m in the knee frame."""
+# The shank as a capsule for the foot-to-other-shank clearance (envs.leg_clearance): its axis runs from the knee body
+# origin to the ankle-pitch body origin, shifted by SHANK_CAPSULE_OFFSET (knee frame). Measured once on the
+# menagerie MJCF's knee_link collision mesh (envs.leg_clearance.shank_capsule_fit, the vertices in the knee frame,
+# mirror-identical for both legs), over its lowest 65 mm (knee-frame z < -0.25 m, from 15 mm below to 50 mm above the
+# ankle axis), the only part a swing foot below ~10 cm reaches: x spans -14.5..34.8 mm (mid 10.1 mm: the offset), |y|
+# at most 19.8 mm (the half-width facing the other leg: the radius, rounded to 20 mm). The cross-section is a rounded
+# rectangle (49 x 40 mm), so the front and back corners poke out of the capsule by up to 10 mm (28 % of those
+# vertices lie within 20 mm of the axis; their 95th-percentile axis distance is 28.7 mm). Above it the shank widens
+# (up to 58 mm from the axis at the knee): not modelled. Against MuJoCo C's own sphere-to-mesh distance
+# (mj_geomDistance, shipped D1 at 1.2 m/s, docs/results/d1_gait.md): -1.4 mm mean at its contact substeps (mesh: -2.7).
+SHANK_CAPSULE_RADIUS = 0.020
+"""[m] the shank capsule's radius (see the comment above)."""
+SHANK_CAPSULE_OFFSET = (0.010, 0.0, 0.0)
+"""[m] the shank capsule axis' offset from the knee-to-ankle line, in the knee body frame (forward)."""
 
 JOINT_NAMES = (
     "left_hip_pitch_joint", "left_hip_roll_joint", "left_hip_yaw_joint", "left_knee_joint",

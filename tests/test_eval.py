@@ -36,7 +36,8 @@ def _metrics_of(contact, height, dt, *, bw=400.0):
     grav = np.zeros((t, n, 3))
     grav[..., 2] = -1.0
     force = np.where(contact, 1.2 * bw, 0.0)
-    g = gait.gait_metrics(contact, height, np.zeros((t, n, 2)), force, force, grav, dt, np.array([bw]))
+    g = gait.gait_metrics(contact, height, np.zeros((t, n, 2)), force, force, grav, dt, np.array([bw]),
+                          leg_clearance=np.full((t, n, 2), 0.05))  # feet 5 cm clear of the other shank
     return {k: float(v[0]) for k, v in g.items()}
 
 

@@ -96,3 +96,33 @@ def test_standing_judge():
 def test_windows_without_complete_steps_give_nan():
     contact = np.ones((20, 2, 2), bool)
     assert np.isnan(gait.swing_duration_s(contact, DT)).all()
+
+
+def test_leg_clearance_min_is_over_complete_swings_and_judged_where_measured():
+    """The minimum foot-to-other-shank distance over the steps of complete swings (stance steps and swings cut by the
+    window's edges left out); >= 0 passes, a foot inside the other shank fails; a summary without it (results from
+    before the metric) is judged on the rest."""
+    contact, z = _walk()
+    swing = np.zeros_like(contact)
+    for f in range(2):
+        for a, b in gait._runs(~contact[:, 0, f]):
+            swing[a:b, 0, f] = True
+    assert (~contact & ~swing).any()  # the window cuts a swing: its steps are not scored, as stance steps are not
+    clearance = np.where(swing, 0.10, -0.05)
+    (a, b), f = gait._runs(~contact[:, 0, 1])[1], 1
+    clearance[a + 4, 0, f] = 0.012  # mid-swing of the right foot's second complete swing
+    assert gait.leg_clearance_min_m(contact, clearance)[0] == pytest.approx(0.012)
+    assert np.isnan(gait.leg_clearance_min_m(np.ones((20, 1, 2), bool), np.zeros((20, 1, 2)))).all()
+    g = np.tile([0.0, 0.0, -1.0], (contact.shape[0], 1, 1))
+    force = np.where(contact, 420.0, 0.0)
+    args = (contact, z, np.zeros_like(z), force, force, g, DT, 350.0)
+    clear = gait.summarize(gait.gait_metrics(*args, leg_clearance=clearance))
+    assert clear["leg_clearance_min_m"] == pytest.approx(0.012) and gait.judge_gait(clear, standing=False)["pass"]
+    clearance[a + 5, 0, f] = -0.004  # 4 mm into the other shank
+    clash = gait.summarize(gait.gait_metrics(*args, leg_clearance=clearance))
+    verdict = gait.judge_gait(clash, standing=False)
+    assert not verdict["pass"] and [k for k, ok in verdict["checks"].items() if not ok] == ["leg_clearance_min_m"]
+    old = gait.summarize(gait.gait_metrics(*args))  # not measured: not judged
+    assert "leg_clearance_min_m" not in old and gait.judge_gait(old, standing=False)["pass"]
+    assert gait.judge_gait({**old, "leg_clearance_min_m": None}, standing=False)["pass"]
+    assert "leg_clearance_min_m" in gait.GAIT_RANGES and gait.GAIT_RANGES["leg_clearance_min_m"][0] == 0.0

@@ -23,12 +23,20 @@ GAIT_RANGES: dict[str, tuple[float, float]] = {
     "torso_tilt_rms_rad": (0.0, 0.1),
     "peak_grf_bw": (1.0, 1.6),
     "tap_share": (0.0, 0.1),
+    "leg_clearance_min_m": (0.0, 1.0),
 }
 """(low, high) per metric for a moving command. ``peak_grf_bw``: the median over steps of the peak of the step-mean
 vertical force (the 50 Hz signal a force insole reports) in body weights; the 500 Hz maximum is reported beside it
 (``peak_grf_max_bw``) but not judged, its contact transient being what D2 lowers. ``tap_share``: the share of
 stances shorter than ``TAP_MAX_S``, the brief touches of a swing foot a policy can use to unload the stance foot
-under an impact penalty (round 1 of D2 did: 1.6-2.3 touchdowns per foot per second)."""
+under an impact penalty (round 1 of D2 did: 1.6-2.3 touchdowns per foot per second). ``leg_clearance_min_m``: the
+closest a swing foot's spheres come to the other leg's shank (``envs.leg_clearance``'s capsule) over the walk, >= 0:
+no foot inside the other shank, which the env does not collide but a G1 does; judged only where it was measured
+(``OPTIONAL_GAIT_METRICS``)."""
+
+OPTIONAL_GAIT_METRICS = ("leg_clearance_min_m",)
+"""``GAIT_RANGES`` metrics judged only where a value is present and finite: results written before they existed (and
+records without the body poses they need) lack them."""
 
 TAP_MAX_S = 0.1
 """[s] a stance shorter than this is a tap, not a step (a G1 walk's stances last 0.4-0.5 s)."""
@@ -99,6 +107,18 @@ def tap_share(contact: np.ndarray, dt: float) -> np.ndarray:
     return _per_run(contact.astype(bool), None, dt, swing=False, reduce=lambda v, dur: float(dur < TAP_MAX_S - 1e-9))
 
 
+def leg_clearance_min_m(contact: np.ndarray, clearance: np.ndarray) -> np.ndarray:
+    """(W,) [m] the minimum over the steps of complete swings (both feet pooled) of the swing foot's signed distance
+    to the other leg's shank (clearance (T, W, 2), < 0: inside it); NaN without a complete swing."""
+    c = contact.astype(bool)
+    out = np.full(c.shape[1], np.nan)
+    for i in range(c.shape[1]):
+        lows = [float(clearance[a:b, i, f].min()) for f in range(2) for a, b in _runs(~c[:, i, f])]
+        if lows:
+            out[i] = min(lows)
+    return out
+
+
 def duty_factor(contact: np.ndarray) -> np.ndarray:
     """(W,) share of time a foot is on the ground (both feet pooled)."""
     return contact.astype(bool).mean(axis=(0, 2))
@@ -118,10 +138,12 @@ def torso_tilt_rms_rad(projected_gravity: np.ndarray) -> tuple[np.ndarray, np.nd
 
 
 def gait_metrics(contact, sole_z, sole_speed_xy, grf_mean, grf_max, projected_gravity, dt: float,
-                 body_weight) -> dict[str, np.ndarray]:  # fmt: skip
-    """Every metric above, per world: {name: (W,)} (see ``GAIT_RANGES`` for the judged names)."""
+                 body_weight, leg_clearance=None) -> dict[str, np.ndarray]:  # fmt: skip
+    """Every metric above, per world: {name: (W,)} (see ``GAIT_RANGES`` for the judged names);
+    ``leg_clearance_min_m`` only with ``leg_clearance`` (T, W, 2) [m] (``G1Env.leg_clearance`` per step)."""
     bw = np.broadcast_to(np.asarray(body_weight, dtype=float), (contact.shape[1],))
     pitch, roll = torso_tilt_rms_rad(projected_gravity)
+    extra = {} if leg_clearance is None else {"leg_clearance_min_m": leg_clearance_min_m(contact, leg_clearance)}
     return {
         "touchdowns_per_foot_per_s": touchdowns_per_foot_per_s(contact, dt),
         "swing_duration_s": swing_duration_s(contact, dt),
@@ -135,6 +157,7 @@ def gait_metrics(contact, sole_z, sole_speed_xy, grf_mean, grf_max, projected_gr
         "peak_grf_bw": peak_grf_per_step(contact, grf_mean, dt, bw),
         "peak_grf_max_bw": peak_grf_per_step(contact, grf_max, dt, bw),
         "tap_share": tap_share(contact, dt),
+        **extra,
     }
 
 
@@ -144,10 +167,13 @@ def summarize(metrics: dict[str, np.ndarray]) -> dict[str, float]:
 
 
 def judge_gait(summary: dict[str, float], *, standing: bool) -> dict:
-    """Pass/fail of a command's gait: under a moving command every ``GAIT_RANGES`` metric inside its range; under a
-    zero command no stepping (``STANDING_MAX_TOUCHDOWNS``). Returns {"checks": {name: bool}, "pass": bool}."""
+    """Pass/fail of a command's gait: under a moving command every ``GAIT_RANGES`` metric inside its range (a missing
+    or NaN one fails, except ``OPTIONAL_GAIT_METRICS``, then not judged); under a zero command no stepping
+    (``STANDING_MAX_TOUCHDOWNS``). Returns {"checks": {name: bool}, "pass": bool}."""
     if standing:
         checks = {"no_stepping": bool(summary["touchdowns_per_foot_per_s"] <= STANDING_MAX_TOUCHDOWNS)}
     else:
-        checks = {k: bool(lo <= summary.get(k, float("nan")) <= hi) for k, (lo, hi) in GAIT_RANGES.items()}
+        value = lambda k: float("nan") if summary.get(k) is None else float(summary[k])  # noqa: E731
+        checks = {k: bool(lo <= value(k) <= hi) for k, (lo, hi) in GAIT_RANGES.items()
+                  if k not in OPTIONAL_GAIT_METRICS or np.isfinite(value(k))}  # fmt: skip
     return {"checks": checks, "pass": all(checks.values())}

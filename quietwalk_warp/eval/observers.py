@@ -112,8 +112,8 @@ class LocomotionObserver:
 
 class GaitObserver:
     """The gait metrics of ``eval.gait`` per world, over each world's scored steps (from ``settle_steps`` to its
-    first fall). ``body_weight_n`` (N,) or scalar [N]: default the model's total mass per world (footwear included)
-    x g."""
+    first fall); ``leg_clearance_min_m`` where the env has ``leg_clearance`` (``G1Env``). ``body_weight_n`` (N,) or
+    scalar [N]: default the model's total mass per world (footwear included) x g."""
 
     name = "gait"
 
@@ -128,6 +128,9 @@ class GaitObserver:
                              "sole_speed_xy": lambda e: torch.linalg.norm(e.sole_vel[:, :, :2], dim=2),
                              "grf_mean": lambda e: e.grf_mean, "grf_max": lambda e: e.grf_max,
                              "projected_gravity": lambda e: e.projected_gravity})  # fmt: skip
+        if hasattr(env, "leg_clearance"):  # (a duck-typed env without body poses measures the rest)
+            self.trace.fields["leg_clearance"] = lambda e: e.leg_clearance
+            self.trace.rows["leg_clearance"] = []
 
     def observe(self, env, info: StepInfo) -> None:
         self.trace.add(env, info)
@@ -145,7 +148,8 @@ class GaitObserver:
                 continue
             g = lambda k: a[k][seg, w : w + 1]  # noqa: E731
             m = gait_metrics(g("contact") > 0.5, g("sole_z"), g("sole_speed_xy"), g("grf_mean"), g("grf_max"),
-                             g("projected_gravity"), self.dt, bw[w : w + 1])  # fmt: skip
+                             g("projected_gravity"), self.dt, bw[w : w + 1],
+                             leg_clearance=g("leg_clearance") if "leg_clearance" in a else None)  # fmt: skip
             for k, v in m.items():
                 out.setdefault(k, np.full(n, np.nan))[w] = v[0]
         return out
