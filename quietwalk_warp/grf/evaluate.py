@@ -206,7 +206,12 @@ def evaluate_checkpoint(
         names = sorted(set(lookup.values()))
         result.groups[name] = {g: grf_metrics(pred[label == g], truth[label == g]) for g in names}
     if target == "grf_insole" and all("grf" in s.arrays for s in sessions):
-        result.label_floor = insole_label_rmse_floor(sessions)
+        # the same for every checkpoint scored on these sessions (eval-grf of a Table I folder): once per dataset
+        memo = dataset.__dict__.setdefault("_label_floor", {})
+        key = tuple(s.id for s in sessions)
+        if key not in memo:
+            memo[key] = insole_label_rmse_floor(sessions)
+        result.label_floor = dict(memo[key])
     seen = training_pairings(ckpt, dataset)
     if seen is not None and "pairing" in result.groups:
         result.unseen_pairings = sorted(set(result.groups["pairing"]) - seen)
