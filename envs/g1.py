@@ -365,7 +365,7 @@ class G1Env(EnvViews, EpisodeLog, VecEnv):
 
     def set_footwear(self, footwear: tuple[str, ...] | dict[str, float], *, immediately: bool = False) -> None:
         """Change the worlds' footwear: a tuple of names cycled over the worlds, or a {name: share} mix
-        (``config.assign_mix``). Each world switches at its next reset (episode boundary), so running episodes are
+        (``world_assignment.assign_mix``). Each world switches at its next reset (episode boundary), so running episodes are
         not disturbed; with ``immediately`` every world switches now and is reset. A switch rewrites that world's
         foot spheres, foot inertial, sole point and contact in the one model (no rebuild, graph kept). Needs
         ``foot_collision='spheres'`` (or ``'auto'`` with a shod world) unless every name is barefoot.
@@ -374,7 +374,7 @@ class G1Env(EnvViews, EpisodeLog, VecEnv):
             ValueError: unknown names (lists the known ones), bad shares, or shoes on a menagerie-foot env.
         """
         from ..assets.footwear import FOOTWEAR_PRESETS
-        from .config import assign_per_world, validate_mix, validate_names
+        from .world_assignment import assign_per_world, validate_mix, validate_names
 
         if isinstance(footwear, dict):
             validate_mix(footwear, "footwear", FOOTWEAR_PRESETS)

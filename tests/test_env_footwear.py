@@ -6,7 +6,8 @@ import torch
 
 from quietwalk_warp.assets.footwear import NUM_SPHERES, build_footwear
 from quietwalk_warp.envs import surfaces
-from quietwalk_warp.envs.config import G1EnvConfig, assign_mix, g1_stand
+from quietwalk_warp.envs.config import G1EnvConfig, g1_stand
+from quietwalk_warp.envs.world_assignment import assign_mix
 from quietwalk_warp.envs.g1 import G1Env
 from quietwalk_warp.robot import DEFAULT_PELVIS_HEIGHT
 from conftest import lowest_foot_points
