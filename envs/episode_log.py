@@ -13,7 +13,8 @@ class EpisodeLog:
 
     _LOG_KEYS = ("Episode_Termination/fall", "Episode_Termination/time_out", "Episode_Termination/non_finite",
                  "Metrics/landing_force", "Metrics/touchdown_speed", "Metrics/grf_max", "Metrics/non_finite_actions",
-                 "Metrics/impact_f2_reward", "Metrics/impact_f2_true_mean", "Metrics/impact_f2_true_peak")  # fmt: skip
+                 "Metrics/impact_f2_reward", "Metrics/impact_f2_true_mean", "Metrics/impact_f2_true_peak",
+                 "Metrics/impact_f2_true_like")  # fmt: skip
 
     def _make_log(self) -> None:
         """``self._log``: {name: 0-d view} into one buffer (reward terms first), updated in place every step (a
@@ -58,3 +59,7 @@ class EpisodeLog:
         self._log["Metrics/impact_f2_true_mean"].copy_(torch.square(self.grf_mean).sum(1).mean())
         # and of the true within-step peak (grf_max): the like-for-like truth of a landing-peak head and of the oracle
         self._log["Metrics/impact_f2_true_peak"].copy_(torch.square(self.grf_max).sum(1).mean())
+        # and of the truth the penalised forces stand for, with the same touchdown scope: the step mean for a step-mean
+        # critic, the peak for a peak head or the oracle (the like-for-like comparison of the exploitation check)
+        if self._impact_truth_used is not None:
+            self._log["Metrics/impact_f2_true_like"].copy_(torch.square(self._impact_truth_used).sum(1).mean())

@@ -178,6 +178,8 @@ class G1Env(EnvViews, EpisodeLog, VecEnv):
         self._reset_lift = ResetLift(self.sim, cfg, d)
         self._sensed_prev = None  # the previous step's sensed frame (observation latency)
         self._impact_forces_used = None  # (N, 2) [N] the forces the impact term penalised in the last step
+        # (N, 2) [N] the true forces they stand for (same scope): the predictor's ``estimates``, the oracle's grf_max
+        self._impact_truth_used = None
         # each foot's phase offset (gait clock), made once: no host-to-device copy inside a captured step
         self.gait_phase_offset = torch.tensor(FOOT_PHASE_OFFSET, device=d)
         self._read_state()
@@ -203,12 +205,16 @@ class G1Env(EnvViews, EpisodeLog, VecEnv):
         """-alpha (f_L^2 + f_R^2) (N,): the ground-truth one was computed in the physics graph; with a GRF predictor
         plugged in, the Warp impact kernel runs on its forces."""
         touchdown_only = self.cfg.rewards.impact_scope == "touchdown"
+        # a provider that does not say what it estimates (a user's own callable) gets no like-for-like truth logged
+        truth_name = "grf_max" if self.grf_provider is None else getattr(self.grf_provider, "estimates", None)
+        truth = getattr(self, truth_name) if truth_name is not None else None
         if self.grf_provider is None and not touchdown_only:
-            self._impact_forces_used = self.grf_max
+            self._impact_forces_used = self._impact_truth_used = self.grf_max
             return self._impact_reward_gt
         forces = self.impact_forces().to(torch.float32)
         forces = (forces * self.touchdown_window if touchdown_only else forces).contiguous()
         self._impact_forces_used = forces  # logged by _log_contacts: the predictor runs once per step
+        self._impact_truth_used = truth * self.touchdown_window if touchdown_only and truth is not None else truth
         return impact_reward(forces, self.impact_alpha)
 
     # ------------------------------------------------------------------------------------------------ VecEnv

@@ -136,6 +136,13 @@ def test_critic_exploitation_flags_a_predicted_fall_the_truth_does_not_follow():
     peak = critic_exploitation(rows)
     assert peak["truth"] == "impact_f2_true_peak" and peak["flagged"] and peak["true_change"] == 0.0
     assert critic_exploitation(_rows([6e5, 3e5], [3e5, 1.5e5]))["truth"] == "impact_f2_true_mean"
+    # the like-for-like truth (a step-mean critic's step mean) wins where logged: the mean fell with the prediction
+    like = [{**r, "impact_f2_true_like": r["impact_f2_true_mean"]} for r in rows]
+    judged = critic_exploitation(like)
+    assert judged["truth"] == "impact_f2_true_like" and not judged["flagged"]
+    assert critic_exploitation(rows, truth="impact_f2_true_mean")["truth"] == "impact_f2_true_mean"
+    with pytest.raises(ValueError, match="truth"):
+        critic_exploitation(rows, truth="grf")
 
 
 def test_closed_loop_rmse_against_held_out(tmp_path):

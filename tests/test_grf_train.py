@@ -363,6 +363,7 @@ def test_input_aware_model_trains_and_plugs_into_the_env(dataset_path, tmp_path,
     env.proprio_history[..., 29 + 29 + 29 + 3 + 2] = -1.0
     env.proprio_history[..., :29] = torch.as_tensor(DEFAULT_POSE)
     provide = predictor.grf_provider()
+    assert provide.estimates == "grf_mean"  # the step-mean output: the env logs the true step mean beside it
     first = provide(env).clone()
     knee = 3 if "torque_input" in inputs else 29 + 3  # a loaded left knee (tau or tau_mean): forces follow the input
     env.input_history[..., knee] = -30.0

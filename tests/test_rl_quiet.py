@@ -95,6 +95,19 @@ def test_predictor_fed_impact_reward_ignores_the_true_grf():
     # the truths logged beside it read the true buffers (here the garbage): step mean and within-step peak
     assert float(env._log["Metrics/impact_f2_true_peak"]) == pytest.approx(2e8)
     assert float(env._log["Metrics/impact_f2_true_mean"]) == pytest.approx(2e8)
+    # a provider that does not say what it estimates gets no like-for-like truth
+    assert float(env._log["Metrics/impact_f2_true_like"]) == 0.0
+    # one that estimates the step mean is compared with the true step mean, inside the same touchdown scope
+    from quietwalk_warp.grf.predictor import with_estimates
+
+    env.grf_provider = with_estimates(lambda e: forces, "grf_mean")
+    env.cfg.rewards.impact_scope = "touchdown"
+    env.grf_mean.copy_(torch.tensor([[100.0, 200.0], [300.0, 400.0]]))
+    env.touchdown_window.copy_(torch.tensor([[1.0, 0.0], [0.0, 1.0]]))
+    torch.testing.assert_close(env.impact_reward(), -1e-5 * torch.tensor([300.0**2, 600.0**2]))
+    env._log_contacts()
+    assert float(env._log["Metrics/impact_f2_true_like"]) == pytest.approx((100.0**2 + 400.0**2) / 2)
+    assert float(env._log["Metrics/impact_f2_reward"]) == pytest.approx((300.0**2 + 600.0**2) / 2)
 
 
 @pytest.mark.slow
@@ -284,6 +297,12 @@ def test_pessimistic_critic_is_the_members_mean_plus_kappa_std():
     # members 300 / 500 / 400 N: mean 400, unbiased std 100 -> 600; where they agree (100 N) the mean alone
     torch.testing.assert_close(critic(None), torch.tensor([[600.0, 100.0]]))
     torch.testing.assert_close(pessimistic_provider([lambda e: a, lambda e: b], kappa=0.0)(None), (a + b) / 2)
+    # members that estimate the same truth make a critic of that truth; mixed or unknown: none claimed
+    from quietwalk_warp.grf.predictor import with_estimates
+
+    peaks = [with_estimates(lambda e: a, "grf_max"), with_estimates(lambda e: b, "grf_max")]
+    assert pessimistic_provider(peaks).estimates == "grf_max"
+    assert not hasattr(pessimistic_provider([peaks[0], lambda e: b]), "estimates")
     with pytest.raises(ValueError, match="2 members"):
         pessimistic_provider([lambda e: a])
     with pytest.raises(ValueError, match="kappa"):

@@ -141,12 +141,19 @@ def sweep_markdown(pick: dict) -> str:
 
 
 # ----------------------------------------------------------------------------------------- critic exploitation
+TRUTHS = ("impact_f2_true_like", "impact_f2_true_peak", "impact_f2_true_mean")
+"""History keys of the truth the exploitation check compares with, in the order ``truth="auto"`` tries them."""
+
+
 def critic_exploitation(history: list[dict], *, window: int | None = None, min_drop: float = 0.1,
-                        follow: float = 0.5) -> dict:  # fmt: skip
+                        follow: float = 0.5, truth: str = "auto") -> dict:  # fmt: skip
     """Did the policy lower its critic's force but not the true one? From training history rows (``Trainer.history``,
     one per checkpoint) holding ``impact_f2_reward`` (f_L^2 + f_R^2 [N^2], world mean, of the forces the impact term
-    penalised: the frozen predictor's) and the same of the truth: ``impact_f2_true_peak`` (the within-step peak, what
-    a landing-peak head predicts) where the rows hold it, else ``impact_f2_true_mean`` (the step-mean force).
+    penalised: the frozen predictor's) and the same of the truth. ``truth="auto"`` takes the first of ``TRUTHS`` that
+    every row holds: ``impact_f2_true_like`` (what the penalised forces stand for, with the same touchdown scope: the
+    step mean for a step-mean critic, the within-step peak for a peak head or the oracle; logged by newer runs), else
+    ``impact_f2_true_peak`` (the within-step peak), else ``impact_f2_true_mean`` (the step-mean force). Histories
+    without the like-for-like key cannot tell the heads apart: pass ``truth`` for a step-mean critic's.
 
     The first and last ``window`` rows (default a fifth of the usable rows, at least one) are averaged; a change is
     late / early - 1. Flagged when the predicted term fell by at least ``min_drop`` while the true one fell by less
@@ -157,7 +164,10 @@ def critic_exploitation(history: list[dict], *, window: int | None = None, min_d
         {"applicable", "flagged", "predicted_change", "true_change", "ratio_early", "ratio_late" (predicted / true),
         "iterations": [first, last], "rows_used", "truth" (the history key compared), "why"}.
     """
-    truth = "impact_f2_true_peak" if all(r.get("impact_f2_true_peak") for r in history) else "impact_f2_true_mean"
+    if truth == "auto":
+        truth = next((k for k in TRUTHS[:-1] if history and all(r.get(k) for r in history)), TRUTHS[-1])
+    elif truth not in TRUTHS:
+        raise ValueError(f"truth: expected 'auto' or one of {TRUTHS}, got {truth!r}")
 
     def usable(r: dict) -> bool:
         p, t = r.get("impact_f2_reward"), r.get(truth)
@@ -295,7 +305,7 @@ def _run_critic(args) -> int:
     if args.history:
         rows, task = load_history(args.history)
         report["exploitation"] = {"source": str(args.history), "task": task,
-                                  **critic_exploitation(rows, min_drop=args.min_drop)}  # fmt: skip
+                                  **critic_exploitation(rows, min_drop=args.min_drop, truth=args.truth)}  # fmt: skip
         if task and task != "g1-quiet":
             report["exploitation"]["note"] = (
                 f"task {task}: its impact term is not fed by a learned predictor (the oracle's is the true 500 Hz "
@@ -371,6 +381,9 @@ def register(sub) -> None:
     c = add_parser(d2, "critic", help="critic exploitation: predicted vs true impact in training, closed-loop RMSE")
     c.add_argument("--history", default=None, help="D2's checkpoint.pt or shipped JSON (its training history)")
     c.add_argument("--min-drop", type=float, default=0.1, help="a predicted fall this large is examined")
+    c.add_argument("--truth", default="auto", choices=("auto",) + TRUTHS,
+                   help="the history's true term to compare with (auto: the like-for-like one where logged, else the "
+                        "peak); a step-mean critic's run without the like-for-like key: impact_f2_true_mean")  # fmt: skip
     c.add_argument("--eval", dest="eval_json", default=None, help="paper.json of an evaluation run with --grf-model")
     c.add_argument("--policy", default=None, help="D2's name in the evaluation")
     c.add_argument("--reference", default=None, help="D1's name in the evaluation (its rollouts: the held-out RMSE)")

@@ -181,8 +181,9 @@ class GRFPredictor:
         env.input_history it reads] through one persistent buffer (written in place each step, so the CUDA graph still
         reads the same memory)."""
         extras = self.model.config.history_inputs
+        estimates = "grf_max" if self.output == "peak" else "grf_mean"
         if not extras:
-            return lambda env: self.predict(env.proprio_history)
+            return with_estimates(lambda env: self.predict(env.proprio_history), estimates)
         slices = field_slices(EXTRA_INPUT_FIELDS)  # the layout of G1Env.input_history
         buffers: dict[int, torch.Tensor] = {}
 
@@ -195,7 +196,21 @@ class GRFPredictor:
                 torch.cat([proprio] + [inputs[..., slices[name]] for name in extras], dim=2, out=buf)
             return self.predict(buf)
 
-        return provide
+        return with_estimates(provide, estimates)
+
+
+PROVIDER_TRUTHS = ("grf_mean", "grf_max")
+"""The env's true forces a GRF provider can stand for (``G1Env.grf_mean``: the step mean; ``grf_max``: the peak over
+the step's substeps), named on the provider as ``provider.estimates``."""
+
+
+def with_estimates(provider: Callable, estimates: str) -> Callable:
+    """``provider`` with ``provider.estimates`` set: which of the env's true forces it predicts, so that the env logs
+    the like-for-like truth beside the penalised forces (the critic-exploitation check compares the two)."""
+    if estimates not in PROVIDER_TRUTHS:
+        raise ValueError(f"estimates: expected one of {PROVIDER_TRUTHS}, got {estimates!r}")
+    provider.estimates = estimates
+    return provider
 
 
 def pessimistic_provider(providers: Sequence[Callable], kappa: float = 1.0) -> Callable:
@@ -217,4 +232,5 @@ def pessimistic_provider(providers: Sequence[Callable], kappa: float = 1.0) -> C
         forces = torch.stack([p(env) for p in providers])  # (M, N, 2)
         return forces.mean(0) + float(kappa) * forces.std(0)
 
-    return provide
+    truths = {getattr(p, "estimates", None) for p in providers}
+    return with_estimates(provide, truths.pop()) if len(truths) == 1 and None not in truths else provide

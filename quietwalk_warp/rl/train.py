@@ -289,6 +289,7 @@ class Trainer:
             "impact_f2_reward": round(float(log["Metrics/impact_f2_reward"]), 1),
             "impact_f2_true_mean": round(float(log["Metrics/impact_f2_true_mean"]), 1),
             "impact_f2_true_peak": round(float(log["Metrics/impact_f2_true_peak"]), 1),
+            "impact_f2_true_like": round(float(log["Metrics/impact_f2_true_like"]), 1),
             "grf_max_N": round(float(log["Metrics/grf_max"]), 1),
         }  # fmt: skip
         if self.on_iteration is not None and self.rank == 0:
