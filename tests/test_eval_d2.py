@@ -121,6 +121,10 @@ def test_critic_exploitation_flags_a_predicted_fall_the_truth_does_not_follow():
     assert honest["applicable"] and not honest["flagged"] and honest["predicted_change"] < -0.25
     fooled = critic_exploitation(_rows([6e5, 5.5e5, 5e5, 4.5e5, 4.2e5], [6.2e5, 6.2e5, 6.1e5, 6.1e5, 6.0e5]))
     assert fooled["flagged"] and "exploits" in fooled["why"] and fooled["ratio_late"] < fooled["ratio_early"]
+    assert "over-read" not in fooled["why"]  # it ends under-reading (0.7x)
+    # a critic that over-read at first and the policy found where it reads right: flagged, and told apart
+    unread = critic_exploitation(_rows([9e5, 6.3e5], [6e5, 6e5]))
+    assert unread["flagged"] and "over-read" in unread["why"] and unread["ratio_late"] == pytest.approx(1.05)
     rising = critic_exploitation(_rows([6e5, 4e5], [6e5, 7e5]))
     assert rising["flagged"] and "rose" in rising["why"] and rising["window"] == 1
     flat = critic_exploitation(_rows([6e5, 5.8e5], [6e5, 6.5e5]))

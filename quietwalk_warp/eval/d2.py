@@ -188,6 +188,9 @@ def critic_exploitation(history: list[dict], *, window: int | None = None, min_d
         why = (f"the predicted impact term fell {-dp:.1%} but the true one only {-dt:.1%}" if dt < 0 else
                f"the predicted impact term fell {-dp:.1%} while the true one rose {dt:.1%}")  # fmt: skip
         why += ": the policy exploits its frozen critic (fix the predictor, do not hide it)"
+        if p1 / t1 >= 0.9:  # what kind: the late prediction is not below the truth
+            why += (f"; it ends at {p1 / t1:.2f}x the truth (from {p0 / t0:.2f}x): the policy left states the critic "
+                    "over-read, not for ones it under-reads")  # fmt: skip
     elif dp > -min_drop:
         why = f"the predicted impact term fell {-dp:.1%} (< {min_drop:.0%}): nothing to exploit yet"
     else:
