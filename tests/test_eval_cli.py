@@ -160,10 +160,14 @@ def test_sim2sim_collides_what_the_env_collides():
 
 
 def test_sim2sim_self_collision_is_not_a_touchdown():
-    """The env's collision set (default): no short swings. The MJCF's (``collisions="mjcf"``): the D1's right foot
-    strikes the left shank in its first swing (steps 49-50), a self-contact, not a floor contact."""
+    """The env's collision set (default): the shipped D1 walks with full swings and no self-contact. The MJCF's
+    (``collisions="mjcf"``): a leg pressed into the other one (hip roll -0.5 rad, both feet in the air) is a
+    self-contact of a few hundred N, never a floor force on either foot."""
+    import json
+
+    from quietwalk_warp import robot
     from quietwalk_warp.eval.gait import swing_duration_s
-    from quietwalk_warp.eval.sim2sim import CONTACT_THRESHOLD, mujoco_rollout
+    from quietwalk_warp.eval.sim2sim import CONTACT_THRESHOLD, MujocoG1, mujoco_rollout
     from quietwalk_warp.policies import load_policy
 
     pol = load_policy(MODELS / "d1_policy.pt")
@@ -173,10 +177,17 @@ def test_sim2sim_self_collision_is_not_a_touchdown():
     assert swings and min(swings) * feet["dt"] >= 0.25, swings  # was a 9-step (0.18 s) swing cut by a scuff
     assert float(swing_duration_s(contact, feet["dt"])[0]) >= 0.3
     assert not (feet["self_contact_n"] > 0).any()
-    mesh = mujoco_rollout(pol, np.array([1.2, 0.0, 0.0]), 60, collisions="mjcf")
-    hit = np.flatnonzero(mesh["self_contact_n"][:, 0] > 100.0)
-    assert hit.size and 40 < hit[0] < 60  # the clash the env cannot see
-    assert not (mesh["grf_max"][hit, 0, 1] > CONTACT_THRESHOLD).any()  # the striking foot is in the air
+    layout = json.loads((MODELS / "d1_policy.json").read_text())
+    hip_roll = robot.JOINT_NAMES.index("left_hip_roll_joint")
+    own = {}
+    for collisions in ("mjcf", "feet"):
+        sim = MujocoG1(layout, collisions=collisions)
+        sim.d.qpos[2] += 0.3  # both feet 0.3 m above the floor
+        sim.d.qpos[sim.qadr[hip_roll]] = -0.5  # the left leg swung into the right one
+        sim.mj.mj_forward(sim.m, sim.d)
+        floor, own[collisions] = sim.foot_forces()
+        assert sim.lowest_foot_point() > 0.25 and not floor.any()
+    assert own["mjcf"] > 100.0 and own["feet"] == 0.0  # the clash the env cannot see
 
 
 def _interior_runs(mask):
