@@ -24,6 +24,13 @@ CUDA_AVAILABLE = cuda_available()
 DEVICES = ["cpu"] + (["cuda:0"] if CUDA_AVAILABLE else [])
 
 
+def pytest_xdist_auto_num_workers(config):
+    """``-n auto`` (pyproject's addopts): one worker per core, at most 4. The suite is mostly single-threaded Python
+    and Warp CPU kernels, so two workers on the 2-core CI box nearly halve its wall time; each worker imports torch
+    and Warp and builds its own session fixtures (~2 GB), hence the cap. ``-n 0`` runs in one process."""
+    return max(1, min(4, os.cpu_count() or 1))
+
+
 def pytest_collection_modifyitems(config, items):
     """Skip ``gpu``-marked tests without a CUDA device; mark the tests that use an env fixture ``slow``."""
     skip_gpu = pytest.mark.skip(reason="needs a CUDA device (gpu marker)")
