@@ -153,6 +153,11 @@ class TrainConfig:
 D1_FLOORS = ("concrete", "wood", "carpet", "yoga_mat")
 """The floor presets D1 trains and is judged on (per world, cycled): not MuJoCo's soft default ground."""
 ALL_FOOTWEAR = ("barefoot", "skate_shoe", "sneaker", "high_heel")
+D1_PERIOD_FAST = 0.65
+"""[s] D1's stride period from ``gait.speeds[1]`` (1.5 m/s) on (``GaitConfig.period_fast``)."""
+D1_LEG_CLEARANCE_WEIGHT = -2000.0
+"""D1's ``leg_clearance`` reward weight: it costs 0.8 per second for a swing foot touching the other shank, 1.15 at
+4 mm deep (the term's margin: 2 cm)."""
 GATE_TRACKING = 0.75
 """The tracking reward (rollout mean, normalised to [0, 1]) a gated curriculum stage waits for: at the tracking std
 0.5 a policy stepping in place under D1's commands already scores ~0.6 (~0.45 at 0.35), a walk within 0.2 m/s ~0.85."""
@@ -161,14 +166,20 @@ GATE_TRACKING = 0.75
 def preset_g1_flat(num_envs: int = 4096, device: str = "cuda:0") -> TrainConfig:
     """D1: the baseline walking policy (no impact term), offset actions, on the four floor presets.
 
-    A walk, not a shuffle: the gait clock (0.8 s stride, 55 % stance, 8 cm swing reference; unitree_rl_gym's G1
-    scheme) in the observation with its contact-schedule and swing-height rewards; domain randomization and 0-40 ms
+    A walk, not a shuffle: the gait clock (0.8 s stride up to 1 m/s, shortening to 0.65 s at 1.5 m/s, 55 % stance,
+    8 cm swing reference; unitree_rl_gym's G1 scheme) in the observation with its contact-schedule and swing-height rewards; domain randomization and 0-40 ms
     action latency on from the start; left-right symmetry augmentation. Commands widen in two stages (stand and step
     before running at 1.5 m/s); then the worlds put on all four footwear (``foot_collision='spheres'`` from the start:
     one model every shoe can be written into).
     """
     env = g1_flat(num_envs=num_envs, device=device, action_mode="offset", surface=D1_FLOORS, foot_collision="spheres")
     env.domain_rand.enabled = True
+    # the shipped D1's two terms (docs/results/d1_gait.md): a stride that shortens with speed (0.8 s up to 1.0 m/s,
+    # 0.65 s from 1.5 m/s: at a fixed 0.8 s the D1 broke into a 2.4 Hz tap at 1.5 m/s) and a penalty on a swing foot
+    # within 2 cm of the other shank (the D1 before it passed through the shank at 1.2 m/s). D2 and its controls
+    # inherit both, so they walk the clock their warm start learned.
+    env.gait.period_fast = D1_PERIOD_FAST
+    env.rewards.weights["leg_clearance"] = D1_LEG_CLEARANCE_WEIGHT
     # the anchors' tracking std (mjlab, Isaac Lab and unitree_rl_gym's G1: 0.5 m/s): at 0.35 a policy stepping in place
     # under a 1 m/s command earns exp(-0.86^2 / 0.35^2) = 0.002 of the tracking reward and ~10x less gradient towards
     # walking than at 0.5; the gait-clock run held 0.35 for its first 482 iterations and did not move forward (0.00 m/s
