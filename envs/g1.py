@@ -371,8 +371,8 @@ class G1Env(EnvViews, EpisodeLog, VecEnv):
 
     def set_footwear(self, footwear: tuple[str, ...] | dict[str, float], *, immediately: bool = False) -> None:
         """Change the worlds' footwear: a tuple of names cycled over the worlds, or a {name: share} mix
-        (``world_assignment.assign_mix``). Each world switches at its next reset (episode boundary), so running episodes are
-        not disturbed; with ``immediately`` every world switches now and is reset. A switch rewrites that world's
+        (``world_assignment.assign_mix``). Each world switches at its next reset (episode boundary), so running
+        episodes are not disturbed; with ``immediately`` every world switches now and is reset. A switch rewrites that world's
         foot spheres, foot inertial, sole point and contact in the one model (no rebuild, graph kept). Needs
         ``foot_collision='spheres'`` (or ``'auto'`` with a shod world) unless every name is barefoot.
 

@@ -167,10 +167,11 @@ def preset_g1_flat(num_envs: int = 4096, device: str = "cuda:0") -> TrainConfig:
     """D1: the baseline walking policy (no impact term), offset actions, on the four floor presets.
 
     A walk, not a shuffle: the gait clock (0.8 s stride up to 1 m/s, shortening to 0.65 s at 1.5 m/s, 55 % stance,
-    8 cm swing reference; unitree_rl_gym's G1 scheme) in the observation with its contact-schedule and swing-height rewards; domain randomization and 0-40 ms
-    action latency on from the start; left-right symmetry augmentation. Commands widen in two stages (stand and step
-    before running at 1.5 m/s); then the worlds put on all four footwear (``foot_collision='spheres'`` from the start:
-    one model every shoe can be written into).
+    8 cm swing reference; unitree_rl_gym's G1 scheme) in the observation with its contact-schedule and swing-height
+    rewards, and a penalty on a swing foot near the other shank; domain randomization and 0-40 ms action latency on
+    from the start; left-right symmetry augmentation. Commands widen in two stages (stand and step before running at
+    1.5 m/s); then the worlds put on all four footwear (``foot_collision='spheres'`` from the start: one model every
+    shoe can be written into).
     """
     env = g1_flat(num_envs=num_envs, device=device, action_mode="offset", surface=D1_FLOORS, foot_collision="spheres")
     env.domain_rand.enabled = True
