@@ -205,15 +205,15 @@ class G1Env(EnvViews, EpisodeLog, VecEnv):
         """-alpha (f_L^2 + f_R^2) (N,): the ground-truth one was computed in the physics graph; with a GRF predictor
         plugged in, the Warp impact kernel runs on its forces."""
         touchdown_only = self.cfg.rewards.impact_scope == "touchdown"
-        # a provider that does not say what it estimates (a user's own callable) gets no like-for-like truth logged
-        truth_name = "grf_max" if self.grf_provider is None else getattr(self.grf_provider, "estimates", None)
-        truth = getattr(self, truth_name) if truth_name is not None else None
         if self.grf_provider is None and not touchdown_only:
             self._impact_forces_used = self._impact_truth_used = self.grf_max
             return self._impact_reward_gt
         forces = self.impact_forces().to(torch.float32)
         forces = (forces * self.touchdown_window if touchdown_only else forces).contiguous()
         self._impact_forces_used = forces  # logged by _log_contacts: the predictor runs once per step
+        # the truth they stand for; a provider that does not say what it estimates (a user's own callable) gets none
+        truth_name = "grf_max" if self.grf_provider is None else getattr(self.grf_provider, "estimates", None)
+        truth = getattr(self, truth_name) if truth_name is not None else None
         self._impact_truth_used = truth * self.touchdown_window if touchdown_only and truth is not None else truth
         return impact_reward(forces, self.impact_alpha)
 
