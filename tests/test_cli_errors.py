@@ -100,6 +100,8 @@ def test_eval_grf_takes_a_shipped_name_and_json_to_stdout(synth, capsys):
     (["--set", 'env.footwear=["moon_boot"]'], "moon_boot"),
     (["--set", "env.rewards.weights.bogus_term=1.0"], "bogus_term"),
     (["--device", "cuda:9"], "cuda:9"),
+    (["--set", "curriculum.9.min_tracking=null"], "curriculum.9"),
+    (["--set", "curriculum.x.min_tracking=null"], "curriculum.x"),
 ])  # fmt: skip
 def test_dry_run_validates_the_whole_config(setting, expected, tmp_path, capsys):
     run_dir = tmp_path / "run"
@@ -112,6 +114,15 @@ def test_dry_run_of_a_good_config_passes(tmp_path, capsys):
     assert main(["train", "--preset", "tiny", "--device", "cpu", "--num-envs", "4", "--dry-run",
                  "--run-dir", str(tmp_path / "run")]) == 0  # fmt: skip
     assert json.loads(capsys.readouterr().out)["num_envs"] == 4
+
+
+def test_a_curriculum_stage_is_set_by_its_index(tmp_path, capsys):
+    # the footwear stage of a resumed D1 opened at once, without its tracking gate
+    assert main(["train", "--preset", "g1-flat", "--device", "cpu", "--num-envs", "4", "--dry-run",
+                 "--run-dir", str(tmp_path / "run"), "--set", "curriculum.2.start_iteration=459",
+                 "--set", "curriculum.2.min_tracking=null"]) == 0  # fmt: skip
+    stages = json.loads(capsys.readouterr().out)["curriculum"]
+    assert stages[2]["name"] == "footwear" and stages[2]["start_iteration"] == 459
 
 
 def test_the_command_flag_does_not_leak_into_the_error_prefix(capsys):

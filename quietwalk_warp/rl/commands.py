@@ -21,20 +21,31 @@ def apply_overrides(cfg, overrides: list[str]):
             value = raw
         obj, parts = cfg, key.split(".")
         for p in parts[:-1]:
-            if isinstance(obj, dict):
+            if isinstance(obj, (list, tuple)):  # a list item by its index: curriculum.2.min_tracking=null
+                obj = obj[_list_index(obj, p, key)]
+            elif isinstance(obj, dict):
                 obj = obj[p]
             elif not hasattr(obj, p):
                 raise ValueError(f"--set {key}: no field {p!r}")
             else:
                 obj = getattr(obj, p)
         last = parts[-1]
-        if isinstance(obj, dict):
+        if isinstance(obj, list):
+            obj[_list_index(obj, last, key)] = value
+        elif isinstance(obj, dict):
             obj[last] = value
         elif dataclasses.is_dataclass(obj) and last in {f.name for f in dataclasses.fields(obj)}:
             setattr(obj, last, tuple(value) if isinstance(value, list) else value)
         else:
             raise ValueError(f"--set {key}: no field {last!r}")
     return cfg
+
+
+def _list_index(items, part: str, key: str) -> int:
+    """``part`` of a ``--set`` key as an index into ``items`` (a list in the config), or a one-line error."""
+    if not part.isdigit() or int(part) >= len(items):
+        raise ValueError(f"--set {key}: {part!r} is not an index of a list of {len(items)}")
+    return int(part)
 
 
 def _grf_compile(args, device: str) -> bool:
