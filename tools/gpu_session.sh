@@ -2,6 +2,12 @@
 # GPU session steps for the device machine (after `source .gpu/p3/setup-device.sh`).
 # Stage the bundle with the extras training needs (rsl-rl's logger imports GitPython; datasets need h5py):
 #   EXTRA="GitPython==3.2.1 gitdb==4.0.12 smmap==5.0.3 h5py==3.16.0" bash ../shared/gpu/prepare.sh
+# Each call carries the working tree (~23 MiB tracked) plus its carry, 64 MiB in all: the last part (bundle + the
+# 14 MiB Warp kernel cache) no longer fits beside the tree. Carry the cache in a call of its own first
+# (`mkdir -p /root/.cache/warp && tar xJf .gpu/p3b/warp-kernel-cache.tar.xz -C /root/.cache/warp && touch
+# /root/.cache/warp/.seeded`, carry [".gpu/p3b"]), then the bundle's last part with setup-device.sh (.gpu/p3a);
+# later calls on the warm machine `source /tmp/setup.sh` (a copy made by the first) and carry nothing. A larger tree:
+# PART_MB=20 bash ../shared/gpu/prepare.sh (more, smaller parts).
 # The staged Warp has no CPU kernel compiler: run CPU-side steps (export, CPU tests) on the developer machine.
 #   bash tools/gpu_session.sh bench            # device info, raw Newton vs env, kernels, GRF predictor -> $OUT/bench.json
 #   bash tools/gpu_session.sh check            # versions + the CUDA tests (those that need no CPU Warp kernels)

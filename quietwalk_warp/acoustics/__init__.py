@@ -6,11 +6,12 @@ checked against standard impact-sound data (absolute levels are relative unless 
     report.mnl_db, report.pnl_db          # (N worlds, 2 mics: left leg, right leg) [dBA]
 
 Modules: ``weighting`` (IEC 61672-1 A/Z weighting, fast time weighting), ``materials`` (layers, plates, floor
-constructions), ``presets`` (footwear and floors with sources), ``contact`` (the collision force), ``impacts``
-(touchdowns -> pulses), ``windows`` (500 Hz touchdown windows), ``radiation`` (floor -> microphone), ``synthesis``
-(audio-rate reference path, WAV), ``tables`` (batched fast path), ``measure`` (``measure_rollout``), ``calibrate``
-(ISO tapping machine, drop test), ``matrix`` (footwear x surface checks), ``synthetic`` (test rollouts),
-``commands`` (``quietwalk noise``).
+constructions), ``presets`` (footwear and floors with sources), ``contact`` (the collision force), ``loaded`` (loaded
+collisions on a covering that holds, by superposition), ``impacts`` (touchdowns -> pulses), ``windows`` (500 Hz
+touchdown windows), ``radiation`` (floor -> microphone), ``synthesis`` (audio-rate reference path, WAV), ``tables``
+(batched fast path), ``measure`` (``measure_rollout``), ``calibrate`` (ISO tapping machine, drop test), ``matrix``
+(footwear x surface checks), ``synthetic`` (test rollouts), ``benchmark`` (the speed check), ``commands``
+(``quietwalk noise``).
 """
 
 from .materials import Footwear, HeelTip, Layer, Plate, Surface

@@ -40,7 +40,9 @@ solved per touchdown speed on a 2 % grid (``at_speed``) above the speed at which
 (``bottoming_speed_mps``); below it the linear shape is exact.
 
 The body-weight loading that follows the collision is a slow pulse (``HalfSine`` of tens of ms): it carries most of
-the stance impulse and the low frequencies, almost nothing above 200 Hz.
+the stance impulse and the low frequencies, almost nothing above 200 Hz. Where it drives the collision
+(``ContactShape.with_load``) and the covering holds, the shape is linear in speed and load: ``samples`` then comes from
+``loaded``, one basis per contact and rise for every speed and load (the same samples as ``_solve``, to rounding).
 """
 
 from __future__ import annotations
@@ -259,9 +261,13 @@ def speed_grid(speed_mps: float) -> float:
     return lo * SPEED_RATIO ** round(math.log(v / lo) / math.log(SPEED_RATIO))
 
 
-@lru_cache(maxsize=1024)
+@lru_cache(maxsize=4096)
 def _contact_samples(shape: ContactShape, fs: float) -> np.ndarray:
-    return _solve(shape, fs)[0]
+    # a loaded contact whose covering holds is linear in speed and load: one basis per contact and rise serves all
+    from .loaded import superposed
+
+    samples = superposed(shape, fs)
+    return _solve(shape, fs)[0] if samples is None else samples
 
 
 @lru_cache(maxsize=256)

@@ -25,7 +25,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from .contact import HalfSine, contact_shape, speed_grid
+from .contact import SPEED_RATIO, HalfSine, contact_shape, speed_grid
 from .materials import Footwear, Surface
 
 __all__ = ["IMPACT_MASS_RANGE_KG", "LOADING_TAU_RANGE_S", "Pulses", "Touchdowns", "detect_touchdowns", "impact_pulses",
@@ -123,7 +123,7 @@ class Pulses:
 
     def duration_s(self, fs: float) -> np.ndarray:
         """Effective duration pi J / (2 F^) [s] of every pulse (the half-sine of the same impulse and peak)."""
-        d = np.array([0.5 * np.pi * float(s.samples(fs).sum()) / fs / float(s.samples(fs).max()) for s in self.shapes])
+        d = np.array([0.5 * np.pi * float(x.sum()) / fs / float(x.max()) for x in (s.samples(fs) for s in self.shapes)])
         return d[self.shape]
 
 
@@ -221,6 +221,33 @@ def loading_rise_s(touchdowns: Touchdowns, onset_s: float) -> np.ndarray:
     return np.maximum(rise, onset_s)
 
 
+def _speed_grid(values: np.ndarray) -> np.ndarray:
+    """``contact.speed_grid`` of each value, the same float (the shapes' keys need it): the grid index in NumPy, the
+    value from ``speed_grid`` once per index; a value within 1e-9 of a rounding tie is rounded by ``speed_grid``."""
+    v = np.maximum(np.asarray(values, dtype=np.float64), 0.01)
+    pos = np.log(v / 0.01) / np.log(SPEED_RATIO)
+    k = np.round(pos)
+    out = np.empty(v.shape[0])
+    for kk in np.unique(k):
+        out[k == kk] = speed_grid(0.01 * SPEED_RATIO ** float(kk))
+    tie = np.flatnonzero(np.abs(np.abs(pos - np.floor(pos)) - 0.5) < 1e-9)
+    out[tie] = [speed_grid(float(x)) for x in v[tie]]
+    return out
+
+
+def _first_rows(*columns: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(first, inverse) of the rows of ``columns`` (each (K,)): the index of each distinct row's first occurrence, in
+    order of appearance, and each row's number among them."""
+    keys = np.column_stack([np.asarray(c, dtype=np.float64) for c in columns])
+    if keys.shape[0] == 0:
+        return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
+    _, first, inv = np.unique(keys, axis=0, return_index=True, return_inverse=True)
+    order = np.argsort(first)
+    rank = np.empty_like(order)
+    rank[order] = np.arange(order.size)
+    return first[order], rank[inv.ravel()]
+
+
 def impact_pulses(
     touchdowns: Touchdowns,
     footwear: list[Footwear],
@@ -254,45 +281,65 @@ def impact_pulses(
             shapes.append(shape)
         return index[shape]
 
-    pair_shape = {}
+    # one shape per distinct key, made in the order a loop over the touchdowns would meet them (_first_rows): a
+    # rollout holds ~100 k touchdowns but a few hundred shapes, and hashing a shape costs more than building a key
+    pair_shape: dict = {}
+    pair_of_world = np.empty(n, dtype=np.int64)
+    pair_keys: list = []
     for wi in range(n):
         key = (footwear[wi], surface[wi])
         if key not in pair_shape:
             make = shape_override or (lambda fw, sf: contact_shape(fw, sf, leg_mass_kg))
-            pair_shape[key] = shape_id(make(*key))
-    col_shape = np.array([pair_shape[(footwear[wi], surface[wi])] for wi in touchdowns.world], dtype=np.int64)
+            pair_shape[key] = (len(pair_keys), shape_id(make(*key)))
+            pair_keys.append(key)
+        pair_of_world[wi] = pair_shape[key][0]
+    pair_of = pair_of_world[touchdowns.world]
+    col_shape = np.array([pair_shape[k][1] for k in pair_keys], dtype=np.int64)[pair_of]
     use_measured = touchdown_mass and shape_override is None and touchdowns.mass_kg is not None
     measured = touchdowns.mass_kg if use_measured else np.full(m_td, np.nan)
     massed = np.flatnonzero(np.isfinite(measured))
     if massed.size:
         grid = mass_grid(measured[massed])
-        by_mass = {}
-        for i, m in zip(massed, grid):
-            fw_i, sf_i = footwear[touchdowns.world[i]], surface[touchdowns.world[i]]
-            key = (fw_i, sf_i, float(m))
-            if key not in by_mass:  # the shoe is part of the arrested mass: contact_shape adds it back
-                by_mass[key] = shape_id(contact_shape(fw_i, sf_i, max(float(m) - fw_i.added_mass_kg, 0.1)))
-            col_shape[i] = by_mass[key]
+
+        def massive(i: int, m: float) -> int:  # the shoe is part of the arrested mass: contact_shape adds it back
+            fw_i, sf_i = pair_keys[pair_of[i]]
+            return shape_id(contact_shape(fw_i, sf_i, max(m - fw_i.added_mass_kg, 0.1)))
+
+        first, inv = _first_rows(pair_of[massed], grid)
+        col_shape[massed] = np.array([massive(massed[f], float(grid[f])) for f in first], dtype=np.int64)[inv]
     # a covering that bottoms out makes the contact nonlinear: those touchdowns get a shape solved at their speed
     v_bottom = np.array([getattr(s, "bottoming_speed_mps", np.inf) for s in shapes])
-    for i in np.flatnonzero(touchdowns.speed_mps > v_bottom[col_shape] if m_td else np.zeros(0, bool)):
-        col_shape[i] = shape_id(shapes[col_shape[i]].at_speed(float(touchdowns.speed_mps[i])))
+    fast = np.flatnonzero(touchdowns.speed_mps > v_bottom[col_shape] if m_td else np.zeros(0, bool))
+    if fast.size:
+        v_grid = _speed_grid(touchdowns.speed_mps[fast])
+        first, inv = _first_rows(col_shape[fast], v_grid)
+        made = [shape_id(shapes[col_shape[fast[f]]].at_speed(float(touchdowns.speed_mps[fast[f]]))) for f in first]
+        col_shape[fast] = np.array(made, dtype=np.int64)[inv]
     j_per_v = np.array([shapes[i].impulse_per_speed(fs) for i in range(len(shapes))])
     j_col = j_per_v[col_shape] * touchdowns.speed_mps if m_td else np.zeros(0)
     rise = loading_rise_s(touchdowns, onset_s)
     if loading and loading_through_contact and m_td:  # a covering that can bottom out carries the body-weight loading through the contact
         tau0 = tau_grid(2.0 * rise)
         f_load = 0.5 * np.pi * np.maximum(touchdowns.impulse_ns - j_col, 0.0) / tau0  # the loading pulse's peak
-        for i in np.flatnonzero(np.isfinite([getattr(shapes[c], "bottom_compression_m", np.inf) for c in col_shape])):
-            if touchdowns.speed_mps[i] > 0.0 and f_load[i] > 0.0:
-                sh = replace(shapes[col_shape[i]], speed_mps=speed_grid(float(touchdowns.speed_mps[i])))
-                col_shape[i] = shape_id(sh.with_load(float(f_load[i]), 0.5 * float(tau0[i])))
+        travel = np.isfinite([getattr(s, "bottom_compression_m", np.inf) for s in shapes])
+        sel = np.flatnonzero(travel[col_shape] & (touchdowns.speed_mps > 0.0) & (f_load > 0.0))
+        if sel.size:
+            v_grid, l_grid = _speed_grid(touchdowns.speed_mps[sel]), _speed_grid(f_load[sel])  # with_load's grid
+            first, inv = _first_rows(col_shape[sel], v_grid, l_grid, tau0[sel])
+
+            def loaded(f: int) -> int:
+                i = sel[f]
+                sh = replace(shapes[col_shape[i]], speed_mps=float(v_grid[f]))
+                return shape_id(sh.with_load(float(f_load[i]), 0.5 * float(tau0[i])))
+
+            col_shape[sel] = np.array([loaded(f) for f in first], dtype=np.int64)[inv]
     keep_col = touchdowns.speed_mps > 0.0
     parts = [(np.flatnonzero(keep_col), col_shape[keep_col], touchdowns.speed_mps[keep_col], True)]
     if loading:
         j_load = np.maximum(touchdowns.impulse_ns - j_col, 0.0)
         tau = tau_grid(2.0 * rise)
-        load_shape = np.array([shape_id(HalfSine(float(t))) for t in tau], dtype=np.int64)
+        first, inv = _first_rows(tau)
+        load_shape = np.array([shape_id(HalfSine(float(tau[f]))) for f in first], dtype=np.int64)[inv]
         keep = j_load > 0.0
         parts.append((np.flatnonzero(keep), load_shape[keep], j_load[keep], False))
     td = np.concatenate([p[0] for p in parts])

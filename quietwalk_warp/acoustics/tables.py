@@ -18,6 +18,10 @@ With onset samples s_i in a window of N_w samples:
 where S(d), Q(d) are the partial sums over the first d samples (stored every 0.5 ms and interpolated), so a pulse
 whose ringing runs past the window end counts only up to the end, as in the audio path.
 
+A loaded collision on a covering that holds is one of a family per contact and loading rise, a function of
+lambda = load / speed alone (``loaded``): its entries are interpolated between nodes of the family
+(``ShapeLevelTable._interpolate``; within 0.01 dB of a table of its own for the presets' light landings).
+
 This equals the audio-rate result when pulse responses do not overlap; overlapping ones (a collision and its
 loading pulse start together) drop their cross terms and the background is taken at the peak of the pulse alone.
 Tests bound the difference to the audio path on synthetic walks.
@@ -33,6 +37,7 @@ import numpy as np
 from scipy import fft as sp_fft, signal
 
 from .impacts import Pulses
+from .loaded import NODE_STEP, LoadNode, lambda_index, node_family, superposed
 from .materials import Surface
 from .radiation import forced_gain, surface_kernel
 from .weighting import fast_alpha, weighting_sos
@@ -40,6 +45,11 @@ from .weighting import fast_alpha, weighting_sos
 __all__ = ["ShapeLevelTable", "score_pulses", "shape_table"]
 
 _FILTER_TAIL_S = 0.1
+INTERPOLATION_TOLERANCE = 1e-3
+"""Relative miss (0.004 dB) of a shape's own force energy that an interpolated table entry may show
+(``ShapeLevelTable._interpolate``); beyond it the entry is tabulated at the shape's own lambda."""
+PEAK_SHIFT_S = 2e-3
+"""Nodes whose fast-weighted peaks lie further apart than this [s] are not interpolated between."""
 
 
 @dataclass
@@ -53,8 +63,12 @@ class ShapeLevelTable:
     resonant: bool = True
     modes_per_octave: int = 48
     tail_s: float = 1.0
+    interpolate: bool = True
+    """Loaded collisions that do not bottom out take their entries from nodes in lambda (``_interpolate``); False:
+    one table per shape (the reference)."""
     _entries: dict = field(default_factory=dict, repr=False)
     _partial: dict = field(default_factory=dict, repr=False)
+    _spectra: dict = field(default_factory=dict, repr=False)
 
     def __post_init__(self) -> None:
         kernel = surface_kernel(self.surface, self.fs, resonant=self.resonant, modes_per_octave=self.modes_per_octave,
@@ -66,26 +80,79 @@ class ShapeLevelTable:
         self.partial_step = max(1, int(round(5e-4 * self.fs)))
         """Samples between stored partial sums."""
         self._max_len = self._g.shape[0]
+        self._growth = np.zeros(0)
+
+    def _spectrum(self, nfft: int) -> np.ndarray:
+        """rfft of the weighted floor response at ``nfft`` points (cached: most shapes share a few lengths)."""
+        if nfft not in self._spectra:
+            if len(self._spectra) > 8:
+                self._spectra.clear()
+            self._spectra[nfft] = sp_fft.rfft(self._g, nfft)
+        return self._spectra[nfft]
 
     def _compute(self, shape) -> None:
         x = np.asarray(shape.samples(self.fs), dtype=np.float64)
         n = self._g.shape[0] + x.shape[0]
-        nfft = sp_fft.next_fast_len(n, real=True)
-        g = np.fft.irfft(np.fft.rfft(x, nfft) * np.fft.rfft(self._g, nfft), nfft)[:n]
+        # a length rounded up to a multiple of 2048 samples shares the floor's spectrum with most other shapes
+        nfft = sp_fft.next_fast_len(-(-n // 2048) * 2048, real=True)
+        g = sp_fft.irfft(sp_fft.rfft(x, nfft) * self._spectrum(nfft), nfft)[:n]
         x2 = g * g
         y = signal.lfilter([self.alpha], [1.0, -(1.0 - self.alpha)], x2)
-        decay = -math.log1p(-self.alpha)
+        if self._growth.shape[0] < n:
+            self._growth = np.exp(np.arange(n) * -math.log1p(-self.alpha))
         # Q's weights (1 - alpha)^(-n) grow along the response: sum in a scaled form to stay finite
         cum_s = np.concatenate([[0.0], np.cumsum(x2)])
-        cum_q = np.concatenate([[0.0], self.alpha * np.cumsum(x2 * np.exp(np.arange(n) * decay))])
+        cum_q = np.concatenate([[0.0], self.alpha * np.cumsum(x2 * self._growth[:n])])
         self._entries[shape] = (float(cum_s[-1]), float(y.max()), float(np.argmax(y)), float(cum_q[-1]))
         self._partial[shape] = (cum_s[:: self.partial_step].copy(), cum_q[:: self.partial_step].copy())
         self._max_len = max(self._max_len, n)
 
+    def _interpolate(self, shape) -> bool:
+        """Fill a loaded, non-bottoming collision's entries from three neighbouring ``loaded.LoadNode``s of its family,
+        quadratic in lambda = load / speed (on a fixed support the entries are exactly quadratic in lambda; the
+        support, up to where the foot leaves, drifts slowly). The nodes around the shape's lambda are taken if the same
+        interpolation gives the shape's own force energy to ``INTERPOLATION_TOLERANCE``, else the three to its left,
+        else to its right (the foot leaving at another bounce, or staying, is a jump in the shape between two nodes);
+        where none passes, or the nodes' fast-weighted peaks lie more than ``PEAK_SHIFT_S`` apart, the node at the
+        shape's own lambda (exact, shared by every (v, L) of that ratio). False where the shape bottoms out: it gets
+        its own table."""
+        x = superposed(shape, self.fs) if getattr(shape, "load_n", 0.0) > 0.0 else None
+        if x is None:
+            return False
+        family, rise, j = node_family(shape), float(shape.load_rise_s), lambda_index(shape)
+        lam, energy = shape.load_n / shape.speed_mps, float(x @ x)
+        centre = int(round(j / NODE_STEP))
+        for first in (centre - 1, centre - 2, centre):
+            nodes = [LoadNode(family, rise, (first + d) * NODE_STEP) for d in range(3)]
+            lams = [node.lam for node in nodes]
+            w = np.array([math.prod((lam - lams[b]) / (lams[a] - lams[b]) for b in range(3) if b != a)
+                          for a in range(3)])  # Lagrange weights
+            guess = float(w @ np.array([float(node.samples(self.fs) @ node.samples(self.fs)) for node in nodes]))
+            if abs(guess / energy - 1.0) <= INTERPOLATION_TOLERANCE:
+                break
+        else:
+            nodes = []
+        for node in nodes:
+            if node not in self._entries:
+                self._compute(node)
+        # the fast-weighted peak of a long (staying) shape can move to a second maximum between nodes: a kink
+        if not nodes or np.ptp([self._entries[node][2] for node in nodes]) > PEAK_SHIFT_S * self.fs:
+            nodes, w = [LoadNode(family, rise, j)], np.ones(1)  # exact at the shape's own ratio, shared by all of it
+            if nodes[0] not in self._entries:
+                self._compute(nodes[0])
+        entry = tuple(float(v) for v in w @ np.array([self._entries[node] for node in nodes]))
+        if min(entry[0], entry[1], entry[3]) <= 0.0:
+            return False
+        size = max(self._partial[node][0].shape[0] for node in nodes)
+        pad = lambda a: np.concatenate([a, np.full(size - a.shape[0], a[-1])])  # noqa: E731 (sums stay at the total)
+        self._partial[shape] = tuple(w @ np.stack([pad(self._partial[node][k]) for node in nodes]) for k in (0, 1))
+        self._entries[shape] = entry
+        return True
+
     def lookup(self, shapes: list) -> np.ndarray:
         """(len(shapes), 4): S, Ymax, npk, Q per shape (per unit G a)."""
         for s in shapes:
-            if s not in self._entries:
+            if s not in self._entries and not (self.interpolate and self._interpolate(s)):
                 self._compute(s)
         return np.array([self._entries[s] for s in shapes]).reshape(-1, 4)
 
