@@ -309,6 +309,33 @@ def test_pessimistic_critic_is_the_members_mean_plus_kappa_std():
         pessimistic_provider([lambda e: a, lambda e: b], kappa=-1.0)
 
 
+def test_momentum_floor_raises_an_under_reading_critic_to_the_imu_total():
+    from types import SimpleNamespace
+
+    import numpy as np
+
+    from quietwalk_warp.grf.predictor import momentum_floor_provider, with_estimates
+
+    # two worlds at rest (pelvis upright: specific force +g), 30 / 31 kg: the floor is 30 kg x 9.81 = 294.3 N
+    env = SimpleNamespace(sim=SimpleNamespace(world_mass=np.array([30.0, 31.0])),
+                          imu_acc=torch.tensor([[0.0, 0.0, 9.81]] * 2),
+                          projected_gravity=torch.tensor([[0.0, 0.0, -1.0]] * 2),
+                          grf_mean=torch.full((2, 2), float("nan")))  # the truth: never read
+    reads = torch.tensor([[90.0, 10.0], [250.0, 150.0]])  # world 0 under-reads (100 N), world 1 over (400 N)
+    floored = momentum_floor_provider(with_estimates(lambda e: reads, "grf_mean"))(env)
+    total = 30.0 * 9.81
+    torch.testing.assert_close(floored[0], torch.tensor([91.0 / 102.0, 11.0 / 102.0]) * total)  # the critic's split
+    torch.testing.assert_close(floored[1], reads[1])  # at or above the floor: unchanged
+    assert torch.isfinite(floored).all()
+    # a critic reading nothing at all: the weight split evenly; in free fall (specific force 0) no floor
+    zero = momentum_floor_provider(lambda e: torch.zeros(2, 2))
+    torch.testing.assert_close(zero(env)[0], torch.full((2,), total / 2))
+    env.imu_acc = torch.zeros(2, 3)
+    torch.testing.assert_close(zero(env), torch.zeros(2, 2))
+    with pytest.raises(ValueError, match="step-mean"):
+        momentum_floor_provider(with_estimates(lambda e: reads, "grf_max"))
+
+
 def test_train_takes_several_predictors_as_one_critic(tmp_path, capsys):
     from quietwalk_warp.cli import main
 
@@ -319,3 +346,8 @@ def test_train_takes_several_predictors_as_one_critic(tmp_path, capsys):
     assert main([*base, "--grf-predictor", "c1", "c1_tau"]) == 2
     assert "landing-peak head" in capsys.readouterr().err
     assert main([*base, "--grf-predictor", "c1", "c1_tau", "--grf-output", "mean"]) == 0
+    capsys.readouterr()
+    assert main([*base, "--grf-predictor", "c1_imu", "--grf-output", "mean", "--grf-imu-floor"]) == 0
+    assert "floored at the IMU's momentum balance (mean force)" in capsys.readouterr().err
+    assert main([*base, "--grf-predictor", "c1_imu", "--grf-imu-floor"]) == 2  # c1_imu's auto output is its peak
+    assert "--grf-imu-floor" in capsys.readouterr().err

@@ -234,3 +234,42 @@ def pessimistic_provider(providers: Sequence[Callable], kappa: float = 1.0) -> C
 
     truths = {getattr(p, "estimates", None) for p in providers}
     return with_estimates(provide, truths.pop()) if len(truths) == 1 and None not in truths else provide
+
+
+def momentum_floor_provider(provider: Callable, *, eps_n: float = 1.0) -> Callable:
+    """``provider`` (a step-mean critic) whose per-foot forces never sum to less than the floating base's momentum
+    balance read off the pelvis IMU: total = m * f_up, with f_up = -imu_acc . projected_gravity the pelvis
+    accelerometer's vertical specific force (step mean, ``G1Env.imu_acc``) [m/s^2] and m the lightest world's mass
+    (the robot and its footwear; no payload: a floor, not an estimate). Where the critic's total is below it, its
+    left/right split is kept and scaled to that total; elsewhere its forces pass unchanged.
+
+    Why: a frozen critic invites the policy to find states where it under-reads, and the cheapest such state is one
+    where it reads less than the body weight in total, which no gait can do (over a step the feet carry m (g + a_z)).
+    The floor closes that direction with the one force balance the critic's own inputs fix (the IMU is proprioception:
+    no ground-truth force enters); the split between the feet is still the critic's. Measured offline
+    (``tools/critic_total_check.py``, ``docs/results/d2_round4_2026-12-22.md``): unchanged on D1's held-out walking
+    (RMSE 9.9 / 12.3 N vs 9.8 / 12.1), while on a policy that had exploited c1_imu (predicted f^2 0.08x the truth)
+    the floored critic reads 0.86x.
+
+    Args:
+        provider: ``env -> (N, 2)`` [N] step-mean forces (``provider.estimates == "grf_mean"`` where set).
+        eps_n: [N] added to each foot's force in the split, so that a critic reading 0 on both feet splits evenly.
+
+    Raises:
+        ValueError: a provider of the within-step peak (the balance holds for the step mean only).
+    """
+    estimates = getattr(provider, "estimates", "grf_mean")
+    if estimates != "grf_mean":
+        raise ValueError(f"momentum floor: the critic estimates {estimates!r}; the momentum balance bounds the step-mean "
+                         "force only (--grf-output mean)")
+
+    def provide(env) -> torch.Tensor:
+        forces = provider(env)
+        mass = float(env.sim.world_mass.min())  # host array: no device copy inside a captured step
+        total = (mass * -(env.imu_acc * env.projected_gravity).sum(-1)).clamp_min(0.0).unsqueeze(-1)
+        raw = forces.clamp_min(0.0)
+        summed = raw.sum(-1, keepdim=True)
+        split = (raw + eps_n) / (summed + 2.0 * eps_n)
+        return torch.where(summed >= total, forces, split * total)
+
+    return with_estimates(provide, "grf_mean")

@@ -77,7 +77,7 @@ def _train(args) -> int:
 def _grf_provider(args, device: str):
     """The frozen critic of the impact term: one predictor, or several as one pessimistic critic (their mean +
     ``--grf-kappa`` x their std, ``grf.predictor.pessimistic_provider``)."""
-    from ..grf.predictor import GRFPredictor, pessimistic_provider
+    from ..grf.predictor import GRFPredictor, momentum_floor_provider, pessimistic_provider
     from ..grf.train import load_checkpoint as load_grf_checkpoint
     from ..models import grf_model_path
 
@@ -93,8 +93,15 @@ def _grf_provider(args, device: str):
     output = outputs.pop()
     providers = [GRFPredictor(m, compile=_grf_compile(args, device), output=output).grf_provider() for m in models]
     how = f"{names[0]}" if len(names) == 1 else f"{' + '.join(names)} (mean + {args.grf_kappa:g} std)"
+    critic = providers[0] if len(providers) == 1 else pessimistic_provider(providers, args.grf_kappa)
+    if getattr(args, "grf_imu_floor", False):
+        if output != "mean":
+            raise ValueError(f"--grf-imu-floor: the momentum balance bounds the step-mean force; {how} feeds its "
+                             f"{output} force (pass --grf-output mean)")  # fmt: skip
+        critic = momentum_floor_provider(critic)
+        how += ", floored at the IMU's momentum balance"
     print(f"impact term fed by {how} ({output} force)", file=sys.stderr)  # stdout: --dry-run JSON
-    return providers[0] if len(providers) == 1 else pessimistic_provider(providers, args.grf_kappa)
+    return critic
 
 
 def _train_in(args, run_dir: Path) -> int:
@@ -234,6 +241,11 @@ def register(sub) -> None:
                    help="the predictor's force the impact term penalises: its landing-peak head's within-step peak "
                    "(what g1-quiet-oracle penalises, from the true 500 Hz force) or the step mean (the paper's); "
                    "auto: peak where the model has the head")
+    p.add_argument("--grf-imu-floor", action="store_true",
+                   help="raise the critic's step-mean forces, where they sum to less, to the robot's mass x the pelvis "
+                   "accelerometer's vertical specific force (the floating base's momentum balance; the critic's "
+                   "left/right split kept): a policy cannot earn the penalty's relief by making the critic under-read "
+                   "the body's weight. Step-mean output only")
     p.add_argument("--grf-compile", action=argparse.BooleanOptionalAction, default=None,
                    help="torch.compile the GRF predictor (fewer, fused kernels; the first step compiles; a failed "
                    "compile falls back to eager with a warning). Default: on for a CUDA env, where it measured "
