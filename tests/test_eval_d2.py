@@ -214,6 +214,22 @@ def test_phases_command_scores_the_shipped_critic_on_a_short_rollout(tmp_path, c
     assert main(["d2", "phases", str(MODELS / "d1_policy.pt"), "--grf-model", "c1_imu", "--seconds", "1", "--settle", "1"]) == 2
 
 
+def test_phases_scores_the_floored_critic_that_a_grf_imu_floor_run_trains_against(tmp_path):
+    from quietwalk_warp.cli import main
+    from quietwalk_warp.models import MODELS
+
+    base = ["d2", "phases", str(MODELS / "d1_policy.pt"), "--grf-model", "c1_imu", "--floors", "concrete", "--trials",
+            "1", "--seconds", "1.5", "--settle", "0.5", "--output", "mean"]  # fmt: skip
+    tables = {}
+    for name, extra in (("raw", []), ("floored", ["--imu-floor"])):
+        assert main([*base, *extra, "--json", str(tmp_path / f"{name}.json")]) == 0
+        tables[name] = json.loads((tmp_path / f"{name}.json").read_text())["phases"]["d1_policy"]
+    # the same rollout (same seed): the floor only ever raises the critic's forces, and the truth is untouched
+    assert tables["floored"]["all"]["pred_n"] >= tables["raw"]["all"]["pred_n"] - 1e-6
+    assert tables["floored"]["all"]["true_n"] == pytest.approx(tables["raw"]["all"]["true_n"])
+    assert main([*base[:-2], "--output", "peak", "--imu-floor"]) == 2  # the balance bounds the step mean only
+
+
 def test_landing_substeps_counts_landings_after_a_swing_by_their_substep():
     from quietwalk_warp.eval.critic import landing_substeps
 
