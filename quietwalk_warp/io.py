@@ -263,13 +263,23 @@ def _first_line(e: BaseException) -> str:
 
 
 def git_revision(default: str = "unknown") -> str:
-    """The current git revision of the checkout this package runs from, or ``default``."""
+    """The git revision of the checkout this package runs from, ``+dirty`` appended where tracked files differ from
+    it, or ``default``. ``QUIETWALK_GIT_REVISION`` overrides it: a copy of the working tree whose ``.git`` is not its
+    source (a GPU machine's copy can keep an older HEAD under newer files) is told the revision it runs."""
+    import os
     import subprocess
 
+    if os.environ.get("QUIETWALK_GIT_REVISION"):
+        return os.environ["QUIETWALK_GIT_REVISION"]
     try:
         here = Path(__file__).resolve().parent
         out = subprocess.run(["git", "rev-parse", "HEAD"], cwd=here, capture_output=True, text=True, timeout=5)
-        return out.stdout.strip() or default
+        rev = out.stdout.strip()
+        if not rev:
+            return default
+        status = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=here,
+                                capture_output=True, text=True, timeout=5)  # fmt: skip
+        return rev + ("+dirty" if status.returncode == 0 and status.stdout.strip() else "")
     except Exception:
         return default
 

@@ -143,3 +143,14 @@ def test_json_outputs_are_valid_json_with_nan_as_null(tmp_path):
     path = atomic_write_json(tmp_path / "m.json", {"reward": float("nan"), "v": [1.0, float("inf")], "n": np.float32(2)})
     assert json.loads(path.read_text(), parse_constant=lambda c: pytest.fail(f"invalid JSON constant {c}")) == {
         "reward": None, "v": [1.0, None], "n": 2.0}
+
+
+def test_git_revision_is_the_checkout_s_or_the_one_it_is_told(monkeypatch):
+    from quietwalk_warp.io import git_revision
+
+    monkeypatch.delenv("QUIETWALK_GIT_REVISION", raising=False)
+    rev = git_revision()
+    assert rev == "unknown" or len(rev.split("+")[0]) == 40  # a clone's HEAD (a wheel install: no checkout)
+    # a copy whose .git lags its files (a GPU machine's) is told the revision it runs
+    monkeypatch.setenv("QUIETWALK_GIT_REVISION", "0123abc")
+    assert git_revision() == "0123abc"

@@ -7,7 +7,9 @@
 # (`mkdir -p /root/.cache/warp && tar xJf .gpu/p3b/warp-kernel-cache.tar.xz -C /root/.cache/warp && touch
 # /root/.cache/warp/.seeded`, carry [".gpu/p3b"]), then the bundle's last part with setup-device.sh (.gpu/p3a);
 # later calls on the warm machine `source /tmp/setup.sh` (a copy made by the first) and carry nothing. A larger tree:
-# PART_MB=20 bash ../shared/gpu/prepare.sh (more, smaller parts).
+# PART_MB=20 bash ../shared/gpu/prepare.sh (more, smaller parts). The machine's copy of .git can keep an older HEAD
+# under the current files: start a command with QUIETWALK_GIT_REVISION=<this checkout's HEAD> so that the
+# checkpoints record the revision that ran.
 # The staged Warp has no CPU kernel compiler: run CPU-side steps (export, CPU tests) on the developer machine.
 #   bash tools/gpu_session.sh bench            # device info, raw Newton vs env, kernels, GRF predictor -> $OUT/bench.json
 #   bash tools/gpu_session.sh check            # versions + the CUDA tests (those that need no CPU Warp kernels)
