@@ -21,6 +21,7 @@ import torch
 
 from quietwalk_warp.grf.data import load_dataset
 from quietwalk_warp.grf.evaluate import RATE_HZ, checkpoint_split_sessions, predict_windows
+from quietwalk_warp.grf.predictor import imu_total_force, momentum_floor
 from quietwalk_warp.grf.train import load_checkpoint
 from quietwalk_warp.grf.windows import WindowSet
 from quietwalk_warp.models import grf_model_path
@@ -34,19 +35,13 @@ def nominal_mass_kg() -> float:
     return float(mujoco.MjModel.from_xml_path(str(g1_mjcf_path())).body_mass.sum())
 
 
-def imu_total_force(imu_acc: np.ndarray, gravity_dir: np.ndarray, mass_kg: float) -> np.ndarray:
-    """(N,) [N] m times the pelvis's vertical specific force: imu_acc (N, 3) [m/s^2] and the unit gravity direction
-    (N, 3), both in the pelvis frame; standing still this is m g."""
-    return mass_kg * np.clip(-(imu_acc * gravity_dir).sum(-1), 0.0, None)
-
-
-def variants(raw: np.ndarray, total: np.ndarray, eps_n: float = 1.0) -> dict[str, np.ndarray]:
-    """The critic's forces (N, 2) [N] under each rule (module docstring)."""
-    raw = np.clip(raw, 0.0, None)
-    s = raw.sum(-1, keepdims=True)
-    split = (raw + eps_n) / (s + 2 * eps_n)
-    return {"raw": raw, "imu_total": split * total[:, None],
-            "imu_floor": np.where(s >= total[:, None], raw, split * total[:, None])}
+def variants(raw: np.ndarray, acc: np.ndarray, grav: np.ndarray, mass: float) -> dict[str, np.ndarray]:
+    """The critic's forces (N, 2) [N] under each rule (module docstring), and the IMU's total (N,) [N]."""
+    t = lambda a: torch.as_tensor(a, dtype=torch.float64)  # noqa: E731
+    total = imu_total_force(t(acc), t(grav), mass)
+    raw_split = (t(raw).clamp_min(0.0) + 1.0) / (t(raw).clamp_min(0.0).sum(-1, keepdim=True) + 2.0)
+    return {"raw": np.clip(raw, 0.0, None), "imu_total": (raw_split * total.unsqueeze(-1)).numpy(),
+            "imu_floor": momentum_floor(t(raw), t(acc), t(grav), mass).numpy()}, total.numpy()
 
 
 def main() -> None:
@@ -69,11 +64,11 @@ def main() -> None:
         frame = last.numpy()  # frames are the sessions' steps, concatenated in order
         acc = np.concatenate([s.arrays["imu_acc"] for s in sessions])[frame]
         grav = np.concatenate([s.arrays["projected_gravity"] for s in sessions])[frame]
-        total = imu_total_force(acc, grav, mass)
+        preds, total = variants(raw, acc, grav, mass)
         row = {"windows": int(len(truth)), "true_total_mean_n": float(truth.sum(-1).mean()),
                "imu_total_rmse_n": float(np.sqrt(((total - truth.sum(-1)) ** 2).mean()))}
         f2_true = (truth ** 2).sum(-1).mean()
-        for name, pred in variants(raw, total).items():
+        for name, pred in preds.items():
             err = pred - truth
             row[name] = {"rmse_n": [round(float(v), 1) for v in np.sqrt((err ** 2).mean(0))],
                          "bias_n": [round(float(v), 1) for v in err.mean(0)],

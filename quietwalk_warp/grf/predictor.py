@@ -264,12 +264,24 @@ def momentum_floor_provider(provider: Callable, *, eps_n: float = 1.0) -> Callab
                          "force only (--grf-output mean)")
 
     def provide(env) -> torch.Tensor:
-        forces = provider(env)
         mass = float(env.sim.world_mass.min())  # host array: no device copy inside a captured step
-        total = (mass * -(env.imu_acc * env.projected_gravity).sum(-1)).clamp_min(0.0).unsqueeze(-1)
-        raw = forces.clamp_min(0.0)
-        summed = raw.sum(-1, keepdim=True)
-        split = (raw + eps_n) / (summed + 2.0 * eps_n)
-        return torch.where(summed >= total, forces, split * total)
+        return momentum_floor(provider(env), env.imu_acc, env.projected_gravity, mass, eps_n=eps_n)
 
     return with_estimates(provide, "grf_mean")
+
+
+def imu_total_force(imu_acc: torch.Tensor, gravity_dir: torch.Tensor, mass_kg: float) -> torch.Tensor:
+    """(N,) [N] ``mass_kg`` x the pelvis's vertical specific force: ``imu_acc`` (N, 3) [m/s^2] and the unit gravity
+    direction (N, 3), both in the pelvis frame; standing still this is m g, in free fall 0."""
+    return (mass_kg * -(imu_acc * gravity_dir).sum(-1)).clamp_min(0.0)
+
+
+def momentum_floor(forces: torch.Tensor, imu_acc: torch.Tensor, gravity_dir: torch.Tensor, mass_kg: float, *,
+                   eps_n: float = 1.0) -> torch.Tensor:
+    """``forces`` (N, 2) [N] where they sum to at least ``imu_total_force``, else their left/right split (each foot
+    + ``eps_n``) scaled to that total (``momentum_floor_provider``)."""
+    total = imu_total_force(imu_acc, gravity_dir, mass_kg).unsqueeze(-1)
+    raw = forces.clamp_min(0.0)
+    summed = raw.sum(-1, keepdim=True)
+    split = (raw + eps_n) / (summed + 2.0 * eps_n)
+    return torch.where(summed >= total, forces, split * total)
