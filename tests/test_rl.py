@@ -1,6 +1,7 @@
 """PPO training pieces on CPU: runs without NaN, exact resume, checkpoint errors, export round trip, torchrun."""
 
 import json
+import math
 import os
 import subprocess
 import sys
@@ -34,6 +35,11 @@ def test_iterations_run_without_nan(trained):
     ck = read_checkpoint(run / "checkpoint.pt")
     assert ck["iteration"] == 2 and ck["git"] and ck["train_config"]["task"] == "tiny"
     assert (run / "config.json").is_file()
+    # the optimiser's state and the reward terms travel in each history row (a drifting warm start is read off them)
+    std = t.runner.alg.get_policy().output_std.mean().item()
+    assert row["action_std"] == pytest.approx(std, abs=1e-4) and 0.0 < row["action_std"] < 10.0
+    assert row["learning_rate"] == t.runner.alg.learning_rate > 0.0
+    assert "track_lin_vel_xy" in row["rewards"] and all(math.isfinite(v) for v in row["rewards"].values())
 
 
 def test_resume_is_exact(trained, tmp_path):

@@ -291,6 +291,12 @@ class Trainer:
             "impact_f2_true_peak": round(float(log["Metrics/impact_f2_true_peak"]), 1),
             "impact_f2_true_like": round(float(log["Metrics/impact_f2_true_like"]), 1),
             "grf_max_N": round(float(log["Metrics/grf_max"]), 1),
+            # the optimiser's state, for a warm start that drifts: PPO's adaptive learning rate and the policy's mean
+            # action noise std (a continuation of D1 whose std grows is exploring again, not refining)
+            "learning_rate": float(self.runner.alg.learning_rate),
+            "action_std": round(float(self.runner.alg.get_policy().output_std.mean()), 4),
+            # each reward term's episode sum per second as the env logs it: which term moves when tracking does
+            "rewards": {k.split("/", 1)[1]: round(float(v), 4) for k, v in log.items() if k.startswith("Episode_Reward/")},
         }  # fmt: skip
         if self.on_iteration is not None and self.rank == 0:
             self.on_iteration(row, end)
