@@ -76,7 +76,8 @@ def _train(args) -> int:
 
 def _grf_provider(args, device: str):
     """The frozen critic of the impact term: one predictor, or several as one pessimistic critic (their mean +
-    ``--grf-kappa`` x their std, ``grf.predictor.pessimistic_provider``)."""
+    ``--grf-kappa`` x their std, ``grf.predictor.pessimistic_provider``), floored at the IMU's momentum balance with
+    ``--grf-imu-floor`` (``grf.predictor.momentum_floor_provider``)."""
     from ..grf.predictor import GRFPredictor, momentum_floor_provider, pessimistic_provider
     from ..grf.train import load_checkpoint as load_grf_checkpoint
     from ..models import grf_model_path
