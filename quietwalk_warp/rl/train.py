@@ -294,7 +294,7 @@ class Trainer:
             # the optimiser's state, for a warm start that drifts: PPO's adaptive learning rate and the policy's mean
             # action noise std (a continuation of D1 whose std grows is exploring again, not refining)
             "learning_rate": float(self.runner.alg.learning_rate),
-            "action_std": round(float(self.runner.alg.get_policy().output_std.mean()), 4),
+            "action_std": round(float(self.runner.alg.get_policy().output_std.detach().mean()), 4),
             # each reward term's episode sum per second as the env logs it: which term moves when tracking does
             "rewards": {k.split("/", 1)[1]: round(float(v), 4) for k, v in log.items() if k.startswith("Episode_Reward/")},
         }  # fmt: skip
