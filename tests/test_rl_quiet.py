@@ -185,6 +185,18 @@ def test_warm_start_copies_the_networks_but_not_the_iteration(tmp_path):
     c = Trainer(preset_tiny(num_envs=2), tmp_path / "c", quiet=True)
     c.load(tmp_path / "b" / "checkpoint.pt")
     assert c.init_source["path"].endswith("checkpoint.pt")  # the warm start's source survives resume
+    # the optimiser: fresh by default (the configured rate), carried with optimizer=True (Adam moments and the
+    # adaptive rate the run had reached)
+    a.runner.alg.learning_rate = 1.234e-4
+    for group in a.runner.alg.optimizer.param_groups:
+        group["lr"] = 1.234e-4
+    a.save()
+    assert b.runner.alg.learning_rate == a.cfg.ppo.learning_rate and not b.init_source["optimizer"]
+    d = Trainer(preset_tiny(num_envs=2), tmp_path / "d", quiet=True)
+    d.init_from(tmp_path / "a" / "checkpoint.pt", optimizer=True)
+    assert d.runner.alg.learning_rate == pytest.approx(1.234e-4) and d.init_source["optimizer"]
+    sa, sd = a.runner.alg.optimizer.state_dict()["state"], d.runner.alg.optimizer.state_dict()["state"]
+    assert sa.keys() == sd.keys() and all(torch.equal(sa[i]["exp_avg"], sd[i]["exp_avg"]) for i in sa)
 
 
 def test_the_quiet_curriculum_opens_its_stages_on_schedule_whatever_the_tracking():

@@ -166,7 +166,7 @@ def _train_in(args, run_dir: Path) -> int:
         trainer.load(resume_from)
         print(f"resumed from {resume_from} at iteration {trainer.iteration} (stage {trainer.curriculum.stage_name})")
     if args.init and trainer.iteration == 0:
-        trainer.init_from(args.init)
+        trainer.init_from(args.init, optimizer=args.init_optimizer)
         print(f"warm start from {args.init} (its iteration {trainer.init_source['iteration']})")
     print(f"training {cfg.task}: {cfg.env.num_envs} worlds on {cfg.env.device}, up to iteration {cfg.max_iterations}")
     bar = _progress_bar(trainer, args)
@@ -225,6 +225,9 @@ def register(sub) -> None:
     p.add_argument("--init", default=None, metavar="CHECKPOINT",
                    help="warm start: actor, critic and normalisers of another run's checkpoint (e.g. D1 for D2); "
                         "ignored when --resume continues this run")
+    p.add_argument("--init-optimizer", action="store_true",
+                   help="with --init: carry over its optimiser too (Adam moments, PPO's adaptive learning rate), so a "
+                        "continuation refines instead of restarting at the configured rate")
     p.add_argument("--time-budget", type=float, default=None, help="stop (and checkpoint) after this many seconds")
     p.add_argument("--seed", type=int, default=None, help="seed of everything random (default: the preset's)")
     p.add_argument("--alpha", type=float, default=None, metavar="ALPHA",

@@ -170,18 +170,23 @@ class Trainer:
         _set_rng_state(ckpt["rng"])
         self._started = exact  # the same worlds continue: no random episode-length init
 
-    def init_from(self, path: str | Path) -> None:
+    def init_from(self, path: str | Path, *, optimizer: bool = False) -> None:
         """Warm start: the actor, critic and observation normalisers of another run's checkpoint (e.g. D1 for D2);
-        iteration, optimiser, curriculum and worlds start fresh. Its observation sizes must equal this env's."""
+        iteration, curriculum and worlds start fresh, and so does the optimiser unless ``optimizer``: then its Adam
+        moments and PPO's adaptive learning rate carry over, so that a continuation refines where the run left off
+        instead of restarting at the configured rate. Its observation sizes must equal this env's."""
         ckpt = read_checkpoint(path)
         dims = {k: int(v.shape[-1]) for k, v in self.env.get_observations().items()}
         if ckpt.get("obs_dims") != dims:
             raise ValueError(f"--init {path}: observation sizes {ckpt.get('obs_dims')} differ from this env's {dims}")
+        if optimizer and not ckpt["alg"].get("optimizer_state_dict"):
+            raise ValueError(f"--init-optimizer: {path} holds no optimiser state")
         try:
-            self.runner.alg.load(ckpt["alg"], {"actor": True, "critic": True}, strict=True)
+            self.runner.alg.load(ckpt["alg"], {"actor": True, "critic": True, "optimizer": optimizer}, strict=True)
         except RuntimeError as e:
             raise ValueError(f"--init {path}: network does not match this config ({e})") from e
-        self.init_source = {"path": str(path), "iteration": int(ckpt["iteration"]), "git": ckpt.get("git")}
+        self.init_source = {"path": str(path), "iteration": int(ckpt["iteration"]), "git": ckpt.get("git"),
+                            "optimizer": bool(optimizer)}
 
     # ------------------------------------------------------------------------------------------------ training
     def tracking(self) -> float:
