@@ -84,6 +84,24 @@ def test_pick_breaks_ties_to_the_smaller_alpha_and_can_pick_nothing():
         pick_d2(sweep, d1="d1", alphas={"hushed": 1e-5}, footwear="sneaker")
 
 
+def test_each_sweep_policy_is_set_against_each_control():
+    from quietwalk_warp.eval.d2 import against_controls, controls_markdown
+
+    sweep = _sweep()
+    sweep["policies"]["d1c"] = _policy(2.5, 0.060)  # D1 trained further: louder than d2_a1e-5, tracks worse
+    sweep["policies"]["cv"] = _policy(1.7, 0.030)  # the contact-velocity control: quieter and tracks better
+    pick = pick_d2(sweep, d1="d1", alphas=ALPHAS)
+    compared = against_controls(sweep, pick, ["d1c", "cv"])
+    v = compared["d1c"]["vs"]["d2_a1e-5"]
+    assert v["impact_reduction"] == pytest.approx(1 - 1.9 / 2.5) and v["tracking_ratio"] == pytest.approx(0.054 / 0.060)
+    assert v["quieter_at_equal_tracking"]
+    w = compared["cv"]["vs"]["d2_a1e-5"]
+    assert w["impact_reduction"] < 0 and w["tracking_ratio"] > 1 and not w["quieter_at_equal_tracking"]
+    assert compared["cv"]["row"]["impact"] == pytest.approx(1.7)
+    table = controls_markdown(pick, compared)
+    assert "vs d1c" in table and "vs cv" in table and table.count("(quieter, tracks as well)") >= 1
+
+
 def test_pick_command_prints_the_pick_and_draws_the_tradeoff(tmp_path, capsys):
     from quietwalk_warp.cli import main
 

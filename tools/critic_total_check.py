@@ -7,7 +7,8 @@ critic already sees), against the simulator's true step-mean GRF.
 
 Variants: ``raw`` (the checkpoint as is); ``imu_total`` (the split of ``raw``, the total from the IMU);
 ``imu_floor`` (``raw`` where its total is at least the IMU's, else the split of ``raw`` times the IMU's total: a
-penalty that cannot be lowered by under-reading the total). Per file: RMSE per foot [N], bias [N], and predicted / true mean of f_L^2 + f_R^2.
+penalty that cannot be lowered by under-reading the total). Per file: RMSE per foot [N], bias [N], and
+predicted / true mean of f_L^2 + f_R^2.
 """
 
 from __future__ import annotations

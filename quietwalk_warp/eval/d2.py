@@ -140,6 +140,43 @@ def sweep_markdown(pick: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
+def against_controls(result: dict, pick: dict, controls: list[str]) -> dict:
+    """Each sweep policy against each control of the same evaluation (the issue's "D2 quieter than D1-continued and
+    the contact-velocity baseline at equal or better tracking"): {control: {"row": its ``policy_row``, "vs": {policy:
+    {"impact_reduction" (> 0: the policy is quieter; fraction or dB), "tracking_ratio" (the policy's velocity error /
+    the control's), "quieter_at_equal_tracking"}}}}. Reported beside the pick; the pick itself compares with D1."""
+    kind = IMPACT_METRICS[pick["metric"]]
+    out = {}
+    for name in controls:
+        ref = policy_row(result, name, footwear=pick["footwear"], metric=pick["metric"])
+        vs = {}
+        for cand, row in pick["candidates"].items():
+            red = (1.0 - row["impact"] / ref["impact"]) if kind == "relative" else ref["impact"] - row["impact"]
+            ratio = row["velocity_error_m_s"] / ref["velocity_error_m_s"] if ref["velocity_error_m_s"] > 0 else math.inf
+            vs[cand] = {"impact_reduction": red, "tracking_ratio": ratio,
+                        "quieter_at_equal_tracking": bool(red > 0 and ratio <= 1.0)}  # fmt: skip
+        out[name] = {"row": ref, "vs": vs}
+    return out
+
+
+def controls_markdown(pick: dict, compared: dict) -> str:
+    """``against_controls`` as a Markdown table: one row per sweep policy, per control its reduction and the ratio of
+    velocity errors."""
+    unit = "dB" if IMPACT_METRICS[pick["metric"]] == "db" else "%"
+    names = list(compared)
+    head = "| policy | " + " | ".join(f"vs {c}: reduction [{unit}] / velocity error x" for c in names) + " |"
+    lines = [head, "|---|" + "---|" * len(names)]
+    for cand in sorted(pick["candidates"], key=lambda n: pick["candidates"][n]["alpha"]):
+        cells = []
+        for c in names:
+            v = compared[c]["vs"][cand]
+            red = v["impact_reduction"] * (100 if unit == "%" else 1)
+            note = " (quieter, tracks as well)" if v["quieter_at_equal_tracking"] else ""
+            cells.append(f"{red:.1f} / {v['tracking_ratio']:.2f}{note}")
+        lines.append(f"| {cand} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
 # ----------------------------------------------------------------------------------------- critic exploitation
 TRUTHS = ("impact_f2_true_like", "impact_f2_true_peak", "impact_f2_true_mean")
 """History keys of the truth the exploitation check compares with, in the order ``truth="auto"`` tries them."""
@@ -297,7 +334,11 @@ def _run_pick(args) -> int:
         pick["figure"] = [str(p) for p in alpha_tradeoff(result, {args.d1: 0.0, **alphas}, args.figure,
                                                           footwear=footwear or "barefoot", controls=tuple(args.controls),
                                                           excluded=excluded)]  # fmt: skip
-    _emit(pick, args.json, sweep_markdown(pick) + f"\nD2: {pick['picked'] or 'none eligible'}")
+    text = sweep_markdown(pick) + f"\nD2: {pick['picked'] or 'none eligible'}"
+    if args.controls:
+        pick["controls"] = against_controls(result, pick, list(args.controls))
+        text += "\n\n" + controls_markdown(pick, pick["controls"])
+    _emit(pick, args.json, text)
     return 0
 
 

@@ -260,8 +260,8 @@ def momentum_floor_provider(provider: Callable, *, eps_n: float = 1.0) -> Callab
     """
     estimates = getattr(provider, "estimates", "grf_mean")
     if estimates != "grf_mean":
-        raise ValueError(f"momentum floor: the critic estimates {estimates!r}; the momentum balance bounds the step-mean "
-                         "force only (--grf-output mean)")
+        raise ValueError(f"momentum floor: the critic estimates {estimates!r}; the momentum balance bounds the "
+                         "step-mean force only (--grf-output mean)")
 
     def provide(env) -> torch.Tensor:
         mass = float(env.sim.world_mass.min())  # host array: no device copy inside a captured step

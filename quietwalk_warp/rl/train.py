@@ -301,7 +301,8 @@ class Trainer:
             "learning_rate": float(self.runner.alg.learning_rate),
             "action_std": round(float(self.runner.alg.get_policy().output_std.detach().mean()), 4),
             # each reward term's episode sum per second as the env logs it: which term moves when tracking does
-            "rewards": {k.split("/", 1)[1]: round(float(v), 4) for k, v in log.items() if k.startswith("Episode_Reward/")},
+            "rewards": {k.split("/", 1)[1]: round(float(v), 4) for k, v in log.items()
+                        if k.startswith("Episode_Reward/")},
         }  # fmt: skip
         if self.on_iteration is not None and self.rank == 0:
             self.on_iteration(row, end)
