@@ -22,26 +22,23 @@ import torch
 
 from quietwalk_warp.grf.data import load_dataset
 from quietwalk_warp.grf.evaluate import RATE_HZ, checkpoint_split_sessions, predict_windows
-from quietwalk_warp.grf.predictor import imu_total_force, momentum_floor
+from quietwalk_warp.grf.predictor import foot_split, imu_total_force, momentum_floor
 from quietwalk_warp.grf.train import load_checkpoint
 from quietwalk_warp.grf.windows import WindowSet
 from quietwalk_warp.models import grf_model_path
 from quietwalk_warp.robot import g1_mjcf_path
-
-GRAVITY = 9.81
-
 
 def nominal_mass_kg() -> float:
     """[kg] the G1 model's total mass (every body of the MJCF; no footwear, no payload)."""
     return float(mujoco.MjModel.from_xml_path(str(g1_mjcf_path())).body_mass.sum())
 
 
-def variants(raw: np.ndarray, acc: np.ndarray, grav: np.ndarray, mass: float) -> dict[str, np.ndarray]:
+def variants(raw: np.ndarray, acc: np.ndarray, grav: np.ndarray,
+             mass: float) -> tuple[dict[str, np.ndarray], np.ndarray]:
     """The critic's forces (N, 2) [N] under each rule (module docstring), and the IMU's total (N,) [N]."""
     t = lambda a: torch.as_tensor(a, dtype=torch.float64)  # noqa: E731
     total = imu_total_force(t(acc), t(grav), mass)
-    raw_split = (t(raw).clamp_min(0.0) + 1.0) / (t(raw).clamp_min(0.0).sum(-1, keepdim=True) + 2.0)
-    return {"raw": np.clip(raw, 0.0, None), "imu_total": (raw_split * total.unsqueeze(-1)).numpy(),
+    return {"raw": np.clip(raw, 0.0, None), "imu_total": (foot_split(t(raw)) * total.unsqueeze(-1)).numpy(),
             "imu_floor": momentum_floor(t(raw), t(acc), t(grav), mass).numpy()}, total.numpy()
 
 

@@ -281,7 +281,12 @@ def momentum_floor(forces: torch.Tensor, imu_acc: torch.Tensor, gravity_dir: tor
     """``forces`` (N, 2) [N] where they sum to at least ``imu_total_force``, else their left/right split (each foot
     + ``eps_n``) scaled to that total (``momentum_floor_provider``)."""
     total = imu_total_force(imu_acc, gravity_dir, mass_kg).unsqueeze(-1)
+    summed = forces.clamp_min(0.0).sum(-1, keepdim=True)
+    return torch.where(summed >= total, forces, foot_split(forces, eps_n) * total)
+
+
+def foot_split(forces: torch.Tensor, eps_n: float = 1.0) -> torch.Tensor:
+    """(N, 2) each foot's share of ``forces`` (N, 2) [N] (negative forces read as 0, each foot + ``eps_n`` [N], so
+    that a reading of 0 on both feet splits evenly); the rows sum to 1."""
     raw = forces.clamp_min(0.0)
-    summed = raw.sum(-1, keepdim=True)
-    split = (raw + eps_n) / (summed + 2.0 * eps_n)
-    return torch.where(summed >= total, forces, split * total)
+    return (raw + eps_n) / (raw.sum(-1, keepdim=True) + 2.0 * eps_n)
