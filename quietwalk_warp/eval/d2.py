@@ -81,6 +81,14 @@ def _nanmean(values) -> float:
     return float(v.mean()) if v.size else float("nan")
 
 
+def _versus(row: dict, ref: dict, kind: str) -> tuple[float, float]:
+    """``row`` against ``ref`` (``policy_row``s): the impact reduction (> 0: ``row`` is quieter; a fraction for a
+    "relative" metric, dB for "db") and the ratio of their velocity errors."""
+    reduction = (1.0 - row["impact"] / ref["impact"]) if kind == "relative" else ref["impact"] - row["impact"]
+    ratio = row["velocity_error_m_s"] / ref["velocity_error_m_s"] if ref["velocity_error_m_s"] > 0 else math.inf
+    return reduction, ratio
+
+
 def pick_d2(result: dict, *, d1: str, alphas: dict[str, float], footwear: str | None = "barefoot",
             metric: str = "peak_grf_max_bw", max_tracking_ratio: float = MAX_TRACKING_RATIO) -> dict:  # fmt: skip
     """D2 from an alpha sweep by ``PICK_RULE``.
@@ -102,8 +110,7 @@ def pick_d2(result: dict, *, d1: str, alphas: dict[str, float], footwear: str | 
     rows = {}
     for name, alpha in alphas.items():
         row = policy_row(result, name, footwear=footwear, metric=metric)
-        reduction = (1.0 - row["impact"] / base["impact"]) if kind == "relative" else base["impact"] - row["impact"]
-        ratio = row["velocity_error_m_s"] / base["velocity_error_m_s"] if base["velocity_error_m_s"] > 0 else math.inf
+        reduction, ratio = _versus(row, base, kind)
         why = []
         if not math.isfinite(reduction):
             why.append(f"{metric} not measured")
@@ -151,8 +158,7 @@ def against_controls(result: dict, pick: dict, controls: list[str]) -> dict:
         ref = policy_row(result, name, footwear=pick["footwear"], metric=pick["metric"])
         vs = {}
         for cand, row in pick["candidates"].items():
-            red = (1.0 - row["impact"] / ref["impact"]) if kind == "relative" else ref["impact"] - row["impact"]
-            ratio = row["velocity_error_m_s"] / ref["velocity_error_m_s"] if ref["velocity_error_m_s"] > 0 else math.inf
+            red, ratio = _versus(row, ref, kind)
             vs[cand] = {"impact_reduction": red, "tracking_ratio": ratio,
                         "quieter_at_equal_tracking": bool(red > 0 and ratio <= 1.0)}  # fmt: skip
         out[name] = {"row": ref, "vs": vs}
