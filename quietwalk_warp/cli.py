@@ -114,7 +114,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 _COMMAND_MODULES: list[str] = ["quietwalk_warp.rl.commands", "quietwalk_warp.assets.commands", "quietwalk_warp.eval_cli",
                                 "quietwalk_warp.acoustics.commands",
-                                "quietwalk_warp.eval.collect", "quietwalk_warp.eval.d2",
+                                "quietwalk_warp.eval.collect", "quietwalk_warp.eval.d2_commands",
                                 "quietwalk_warp.grf.commands",
                                 "quietwalk_warp.viz.commands"]
 

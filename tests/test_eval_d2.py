@@ -129,6 +129,41 @@ def test_pick_command_prints_the_pick_and_draws_the_tradeoff(tmp_path, capsys):
     assert "no policy 'd3'" in capsys.readouterr().err
 
 
+def test_pick_over_seeds_pools_the_evaluations_and_needs_a_reduction_in_each(tmp_path, capsys):
+    from quietwalk_warp.cli import main
+    from quietwalk_warp.eval.d2 import pool_evaluations
+
+    seed0, seed1 = _sweep(), _sweep()
+    # the same policies under another seed: D1 reads lower and d2_a1e-5 higher, so d2_a1e-5 is louder than D1 there
+    seed1["policies"]["d1"] = _policy(2.0, 0.050)
+    seed1["policies"]["d2_a1e-5"] = _policy(2.1, 0.054)
+    pooled = pool_evaluations([seed0, seed1])
+    cell = pooled["policies"]["d1"]["cells"]["barefoot/concrete"]["peak_grf_max_bw"]
+    assert cell["mean"] == pytest.approx(2.4) and cell["std"] == pytest.approx(0.4) and cell["n"] == 10
+    pick = pick_d2([seed0, seed1], d1="d1", alphas=ALPHAS)
+    c = pick["candidates"]["d2_a1e-5"]
+    assert c["impact"] == pytest.approx(2.0) and c["reduction_per_evaluation"] == pytest.approx([1 - 1.9 / 2.8, -0.05])
+    assert not c["eligible"] and "in every evaluation" in c["why_not"][0] and "-5.0" in c["why_not"][0]
+    # d2_a3e-6 (2.4 under both seeds) is quieter than D1 under the first, louder under the second: no D2
+    assert pick["picked"] is None and pick["evaluations"] == 2
+    assert pick_d2([seed0], d1="d1", alphas=ALPHAS)["picked"] == "d2_a1e-5"  # one evaluation: as before
+    assert "| 16.7 (32.1 / -5.0) |" in sweep_markdown(pick)  # the mean reduction, each seed's beside it
+    # on the command line: several files are pooled; evaluations of other policies or cells are refused in one line
+    paths = [tmp_path / "s0.json", tmp_path / "s1.json"]
+    for path, result in zip(paths, (seed0, seed1)):
+        path.write_text(json.dumps(result))
+    assert main(["d2", "pick", *map(str, paths), "--d1", "d1", "--sweep", "d2_a1e-5=1e-5", "--json", "-"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert report["picked"] is None and report["evaluation_files"] == [str(p) for p in paths]
+    seed1["policies"].pop("d2_falls")
+    with pytest.raises(ValueError, match="policies .* differ"):
+        pool_evaluations([seed0, seed1])
+    seed1["policies"]["d2_falls"] = seed0["policies"]["d2_falls"]
+    del seed1["policies"]["d1"]["cells"]["barefoot/wood"]
+    with pytest.raises(ValueError, match="cell 'barefoot/wood' is missing"):
+        pool_evaluations([seed0, seed1])
+
+
 def _rows(pred, true, start=100):
     return [{"iteration": start + 100 * i, "impact_f2_reward": p, "impact_f2_true_mean": t}
             for i, (p, t) in enumerate(zip(pred, true))]  # fmt: skip

@@ -1,13 +1,16 @@
 """D2 from its alpha sweep, and the critic-exploitation check (issue: QuietWalk itself, paper Sec. III-C).
 
 * ``pick_d2``: the stated rule that picks D2 among the sweep's policies from one ``quietwalk eval --protocol paper``
-  JSON (D1 and the sweep evaluated together, so every policy meets the same cells and seeds);
+  JSON (D1 and the sweep evaluated together, so every policy meets the same cells and seeds), or from several under
+  other seeds (``pool_evaluations``: the 500 Hz peak moves by up to ~15 % between seeds where the trials of one
+  evaluation agree within a few, so a reduction must hold in each);
 * ``critic_exploitation``: from a run's training history (``Trainer.history`` rows), whether the frozen predictor's
   impact fell while the true force did not (the policy found states where its critic under-predicts);
 * ``closed_loop_check``: the predictor's RMSE on D2's own rollouts against its held-out RMSE (the target: <= 1.5 x).
 
 ``quietwalk d2 pick`` and ``quietwalk d2 critic`` print these as JSON (``--json -``: alone on stdout);
-``quietwalk d2 phases`` rolls policies out and prints the critic's error per contact phase (``eval.critic``).
+``quietwalk d2 phases`` rolls policies out and prints the critic's error per contact phase (``eval.critic``); the
+command lines are ``eval.d2_commands``.
 """
 
 from __future__ import annotations
@@ -33,7 +36,9 @@ PICK_RULE = (
     "Among the sweep's policies whose velocity error (mean over the footwear's floors, 1.2 m/s forward) is at most "
     "1.1 x D1's, whose fall rate is at most D1's and whose gait is inside eval.gait.GAIT_RANGES on every floor, D2 is "
     "the one with the largest impact reduction against D1 (default: the peak true GRF per step at 500 Hz, "
-    "peak_grf_max_bw); a tie goes to the smaller alpha. No eligible policy (or none quieter than D1): no D2."
+    "peak_grf_max_bw); a tie goes to the smaller alpha. No eligible policy (or none quieter than D1): no D2. Given "
+    "several evaluations (the same policies under other seeds), the numbers are their means and a candidate must be "
+    "quieter than D1 in every one of them: a reduction whose sign changes with the seed is evaluation noise."
 )
 
 
@@ -46,6 +51,38 @@ def _cells(result: dict, policy: str, footwear: str | None) -> dict[str, dict]:
     if not picked:
         raise ValueError(f"policy {policy!r}: no {footwear} cells in the evaluation (cells: {sorted(cells)})")
     return picked
+
+
+def pool_evaluations(results: list[dict]) -> dict:
+    """Several paper-protocol evaluations of the same policies and cells (other ``--seed``s) as one: each cell's
+    statistic is the mean of the evaluations' means, its ``std`` the spread between them (the evaluation noise a
+    single run's trial std does not show), ``n`` the trials summed. One evaluation is returned as it is."""
+    if len(results) == 1:
+        return results[0]
+    first = results[0]
+    for i, r in enumerate(results[1:], start=2):
+        if set(r.get("policies", {})) != set(first.get("policies", {})):
+            raise ValueError(f"evaluation {i}: policies {sorted(r.get('policies', {}))} differ from the first's "
+                             f"{sorted(first.get('policies', {}))}")  # fmt: skip
+    pooled = {"protocol": first.get("protocol"), "policies": {},
+              "config": {"pooled_evaluations": [r.get("config", {}) for r in results]}}  # fmt: skip
+    for name, pol in first["policies"].items():
+        cells = {}
+        for cell, stats in pol["cells"].items():
+            per = [r["policies"][name]["cells"].get(cell) for r in results]
+            if any(p is None for p in per):
+                raise ValueError(f"policy {name!r}: cell {cell!r} is missing from an evaluation; pool only "
+                                 "evaluations of the same footwear and floors")  # fmt: skip
+            out = {}
+            for key in stats:
+                means = [_mean(p, key) for p in per]
+                if not all(isinstance((p.get(key) or {}).get("mean"), (int, float)) for p in per):
+                    continue  # vector statistics (achieved velocity) are not pooled
+                out[key] = {"mean": float(np.mean(means)), "std": float(np.std(means)),
+                            "n": int(sum((p.get(key) or {}).get("n", 0) for p in per))}  # fmt: skip
+            cells[cell] = out
+        pooled["policies"][name] = {**{k: v for k, v in pol.items() if k != "cells"}, "cells": cells}
+    return pooled
 
 
 def _mean(stats: dict, key: str) -> float:
@@ -89,12 +126,14 @@ def _versus(row: dict, ref: dict, kind: str) -> tuple[float, float]:
     return reduction, ratio
 
 
-def pick_d2(result: dict, *, d1: str, alphas: dict[str, float], footwear: str | None = "barefoot",
+def pick_d2(result: dict | list[dict], *, d1: str, alphas: dict[str, float], footwear: str | None = "barefoot",
             metric: str = "peak_grf_max_bw", max_tracking_ratio: float = MAX_TRACKING_RATIO) -> dict:  # fmt: skip
     """D2 from an alpha sweep by ``PICK_RULE``.
 
     Args:
-        result: the paper protocol's evaluation of D1 and every sweep policy (one ``quietwalk eval`` call).
+        result: the paper protocol's evaluation of D1 and every sweep policy (one ``quietwalk eval`` call), or a
+            list of such evaluations under other seeds (``pool_evaluations``; each candidate must then be quieter
+            than D1 in every one).
         d1: D1's policy name in ``result``; alphas: {sweep policy name: its final alpha [1/N^2 per s]}.
         footwear: the cells judged (the issue's targets: barefoot on the four floors); metric: ``IMPACT_METRICS``.
 
@@ -105,17 +144,26 @@ def pick_d2(result: dict, *, d1: str, alphas: dict[str, float], footwear: str | 
     """
     if not alphas:
         raise ValueError("alphas: name at least one sweep policy (NAME=ALPHA)")
+    results = result if isinstance(result, list) else [result]
+    result = pool_evaluations(results)
     base = policy_row(result, d1, footwear=footwear, metric=metric)
     kind = IMPACT_METRICS[metric]
     rows = {}
     for name, alpha in alphas.items():
         row = policy_row(result, name, footwear=footwear, metric=metric)
         reduction, ratio = _versus(row, base, kind)
+        each = [_versus(policy_row(r, name, footwear=footwear, metric=metric),
+                        policy_row(r, d1, footwear=footwear, metric=metric), kind)[0] for r in results]  # fmt: skip
         why = []
         if not math.isfinite(reduction):
             why.append(f"{metric} not measured")
         elif reduction <= 0:
             why.append(f"not quieter than D1 ({metric})")
+        elif len(results) > 1 and min(each) <= 0:
+            scale = 100 if kind == "relative" else 1
+            why.append(f"not quieter than D1 in every evaluation ({metric} reductions "
+                       + ", ".join(f"{scale * e:+.1f}" for e in each) + (" %)" if kind == "relative" else " dB)"))
+        row["reduction_per_evaluation"] = each
         if not ratio <= max_tracking_ratio:
             why.append(f"velocity error {ratio:.2f} x D1's > {max_tracking_ratio:g}")
         if not row["fall_rate"] <= base["fall_rate"] + 1e-12:
@@ -127,7 +175,7 @@ def pick_d2(result: dict, *, d1: str, alphas: dict[str, float], footwear: str | 
     eligible = [n for n, r in rows.items() if r["eligible"]]
     picked = min(eligible, key=lambda n: (-rows[n]["impact_reduction"], rows[n]["alpha"])) if eligible else None
     return {"rule": PICK_RULE, "metric": metric, "footwear": footwear, "d1": {"name": d1, **base},
-            "candidates": rows, "picked": picked,
+            "candidates": rows, "picked": picked, "evaluations": len(results),
             "picked_alpha": rows[picked]["alpha"] if picked else None}  # fmt: skip
 
 
@@ -140,8 +188,11 @@ def sweep_markdown(pick: dict) -> str:
     lines.append(f"| {d1['name']} (D1) | 0 | {d1['impact']:.3g} | – | {d1['velocity_error_m_s']:.3f} | 1 | "
                  f"{d1['fall_rate']:.3f} | {'ok' if d1['gait_pass'] else 'out of range'} | |")  # fmt: skip
     for name, r in sorted(pick["candidates"].items(), key=lambda kv: kv[1]["alpha"]):
-        red = r["impact_reduction"] * (100 if unit == "%" else 1)
-        lines.append(f"| {name} | {r['alpha']:g} | {r['impact']:.3g} | {red:.1f} | {r['velocity_error_m_s']:.3f} | "
+        scale = 100 if unit == "%" else 1
+        red = f"{r['impact_reduction'] * scale:.1f}"
+        if len(r.get("reduction_per_evaluation") or []) > 1:  # pooled: each seed's reduction beside the mean
+            red += " (" + " / ".join(f"{e * scale:.1f}" for e in r["reduction_per_evaluation"]) + ")"
+        lines.append(f"| {name} | {r['alpha']:g} | {r['impact']:.3g} | {red} | {r['velocity_error_m_s']:.3f} | "
                      f"{r['tracking_ratio']:.2f} | {r['fall_rate']:.3f} | {'ok' if r['gait_pass'] else 'out'} | "
                      f"{'**D2**' if name == pick['picked'] else '; '.join(r['why_not'])} |")  # fmt: skip
     return "\n".join(lines) + "\n"
@@ -297,170 +348,3 @@ def closed_loop_check(result: dict, policy: str, *, reference: str | None = None
     ratio = closed / heldout if heldout > 0 else math.inf
     return {"policy": policy, "closed_loop_rmse_n": closed, "heldout_rmse_n": heldout, "heldout_source": source,
             "ratio": ratio, "max_ratio": max_ratio, "pass": bool(ratio <= max_ratio), "footwear": footwear}  # fmt: skip
-
-
-# ------------------------------------------------------------------------------------------------------ CLI
-def _sweep_arg(items: list[str]) -> dict[str, float]:
-    out = {}
-    for item in items:
-        name, sep, value = item.rpartition("=")
-        if not sep or not name:
-            raise ValueError(f"--sweep {item!r}: expected NAME=ALPHA (the policy's name in the evaluation)")
-        out[name] = float(value)
-    return out
-
-
-def _emit(report: dict, json_path: str | None, text: str | None = None) -> None:
-    """``text`` (a table) and the report: with ``--json -`` the JSON alone on stdout and the table on stderr; with a
-    file the JSON goes there; without ``--json`` the table, else the JSON, on stdout."""
-    import sys
-
-    from ..io import atomic_write_json, finite_json
-
-    if text:
-        print(text, file=sys.stderr if json_path == "-" else sys.stdout)
-    if json_path and json_path != "-":
-        atomic_write_json(json_path, report)
-    elif json_path == "-" or not text:
-        print(json.dumps(finite_json(report), indent=2))
-
-
-def _run_pick(args) -> int:
-    result = json.loads(Path(args.eval_json).read_text())
-    if result.get("protocol") != "paper":
-        raise ValueError(f"{args.eval_json}: a paper-protocol evaluation is needed, got {result.get('protocol')!r}")
-    alphas = _sweep_arg(args.sweep)
-    footwear = None if args.footwear == "all" else args.footwear
-    pick = pick_d2(result, d1=args.d1, alphas=alphas, footwear=footwear, metric=args.metric,
-                   max_tracking_ratio=args.max_tracking_ratio)  # fmt: skip
-    if args.figure:
-        from .figures import alpha_tradeoff
-
-        excluded = tuple(n for n, c in pick["candidates"].items() if not c["eligible"])
-        pick["figure"] = [str(p) for p in alpha_tradeoff(result, {args.d1: 0.0, **alphas}, args.figure,
-                                                          footwear=footwear or "barefoot", controls=tuple(args.controls),
-                                                          excluded=excluded)]  # fmt: skip
-    text = sweep_markdown(pick) + f"\nD2: {pick['picked'] or 'none eligible'}"
-    if args.controls:
-        pick["controls"] = against_controls(result, pick, list(args.controls))
-        text += "\n\n" + controls_markdown(pick, pick["controls"])
-    _emit(pick, args.json, text)
-    return 0
-
-
-def _run_critic(args) -> int:
-    if not args.history and not args.eval_json:
-        raise ValueError("give --history (a run's checkpoint or shipped JSON) and/or --eval (a paper evaluation)")
-    report = {}
-    if args.history:
-        rows, task = load_history(args.history)
-        report["exploitation"] = {"source": str(args.history), "task": task,
-                                  **critic_exploitation(rows, min_drop=args.min_drop, truth=args.truth)}  # fmt: skip
-        if task and task != "g1-quiet":
-            report["exploitation"]["note"] = (
-                f"task {task}: its impact term is not fed by a learned predictor (the oracle's is the true 500 Hz "
-                "peak), so a gap here is no critic exploitation")  # fmt: skip
-    if args.eval_json:
-        if not args.policy:
-            raise ValueError("--eval: name D2's policy in it (--policy)")
-        result = json.loads(Path(args.eval_json).read_text())
-        heldout = args.heldout_rmse
-        if heldout is None and args.grf_model:
-            from ..models import grf_model_path
-
-            heldout = heldout_rmse_of_model(grf_model_path(args.grf_model).with_suffix(".json"))
-        footwear = None if args.footwear == "all" else args.footwear
-        report["closed_loop"] = closed_loop_check(result, args.policy, reference=args.reference, heldout_rmse=heldout,
-                                                  footwear=footwear)  # fmt: skip
-    _emit(report, args.json)
-    return 0
-
-
-def _run_phases(args) -> int:
-    from ..grf.predictor import GRFPredictor, momentum_floor_provider
-    from ..models import grf_model_path
-    from ..policies import load_policy
-    from .cells import Cell, run_cells
-    from .critic import CriticPhaseObserver, landing_impulse_per_speed, landing_substeps, phase_markdown
-
-    if args.trials < 1 or args.seconds <= args.settle:
-        raise ValueError(f"--trials >= 1 and --seconds > --settle expected, got {args.trials}, {args.seconds}")
-    if args.imu_floor and args.output != "mean":
-        raise ValueError("--imu-floor: the momentum balance bounds the step-mean force; pass --output mean")
-    predictor = GRFPredictor.from_checkpoint(grf_model_path(args.grf_model), args.device, output=args.output)
-    truth = args.truth or ("peak" if args.output == "peak" else "mean")
-    cells = [Cell(f"{fw}/{fl}", tuple(args.command), fw, fl) for fw in args.footwear for fl in args.floors]
-    tables, landings, masses = {}, {}, {}
-    for path in args.policies:
-        policy = load_policy(path, args.device)
-        critic = predictor.grf_provider()
-        if args.imu_floor:  # the critic a --grf-imu-floor run was trained against
-            critic = momentum_floor_provider(critic)
-        observer = CriticPhaseObserver(critic, truth=truth, skip_s=args.settle)
-        run = run_cells(policy, cells, trials=args.trials, seconds=args.seconds, settle_s=args.settle,
-                        device=args.device, seed=args.seed, observers=(observer,),
-                        env_overrides={"record_substeps": True})  # fmt: skip
-        tables[policy.name] = observer.result()
-        steps = run.substeps["substep_grf"]
-        skip = round(args.settle / (run.substeps["sim_dt"] * steps.shape[-1]))
-        landings[policy.name] = landing_substeps(steps[skip:]).tolist()
-        m = landing_impulse_per_speed(steps[skip:], run.substeps["substep_sole_z"][skip:], run.substeps["sim_dt"])
-        masses[policy.name] = {"median_kg": round(float(np.median(m)), 2) if m.size else None, "landings": int(m.size)}
-    report = {"grf_model": args.grf_model, "output": args.output, "truth": truth, "command": list(args.command),
-              "cells": [c.name for c in cells], "trials": args.trials, "seconds": args.seconds, "phases": tables,
-              "landing_substep_histogram": landings, "landing_impulse_per_speed": masses}  # fmt: skip
-    text = phase_markdown(tables) + "\n\nlandings per substep of the control step (0 = first); the first 3 contact " \
-        "substeps' impulse over the striking speed (median):\n" + "\n".join(
-            f"  {name}: {hist}; {masses[name]['median_kg']} kg" for name, hist in landings.items())  # fmt: skip
-    _emit(report, args.json, text)
-    return 0
-
-
-def register(sub) -> None:
-    from ..cli import add_parser
-
-    p = add_parser(sub, "d2", help="D2 from its alpha sweep (the stated rule) and the critic-exploitation check")
-    d2 = p.add_subparsers(dest="d2_command", metavar="STEP", required=True)
-    q = add_parser(d2, "pick", help="pick D2 from a paper evaluation of D1 and the sweep (rule: eval.d2.PICK_RULE)")
-    q.add_argument("eval_json", help="quietwalk eval --protocol paper's paper.json with D1 and every sweep policy")
-    q.add_argument("--d1", required=True, help="D1's policy name in the evaluation (its file stem)")
-    q.add_argument("--sweep", nargs="+", required=True, metavar="NAME=ALPHA", help="each sweep policy and its alpha")
-    q.add_argument("--metric", default="peak_grf_max_bw", choices=sorted(IMPACT_METRICS), help="impact measure")
-    q.add_argument("--footwear", default="barefoot", help="cells judged ('all': every cell)")
-    q.add_argument("--max-tracking-ratio", type=float, default=MAX_TRACKING_RATIO)
-    q.add_argument("--figure", default=None, help="write the trade-off figure here (.png + .svg)")
-    q.add_argument("--controls", nargs="*", default=[], metavar="NAME",
-                   help="controls drawn apart in the figure (e.g. d1c oracle cv)")
-    q.add_argument("--json", default=None, help="write the pick here ('-': to stdout, the table to stderr)")
-    q.set_defaults(func=_run_pick)
-    c = add_parser(d2, "critic", help="critic exploitation: predicted vs true impact in training, closed-loop RMSE")
-    c.add_argument("--history", default=None, help="D2's checkpoint.pt or shipped JSON (its training history)")
-    c.add_argument("--min-drop", type=float, default=0.1, help="a predicted fall this large is examined")
-    c.add_argument("--truth", default="auto", choices=("auto",) + TRUTHS,
-                   help="the history's true term to compare with (auto: the like-for-like one where logged, else the "
-                        "peak); a step-mean critic's run without the like-for-like key: impact_f2_true_mean")  # fmt: skip
-    c.add_argument("--eval", dest="eval_json", default=None, help="paper.json of an evaluation run with --grf-model")
-    c.add_argument("--policy", default=None, help="D2's name in the evaluation")
-    c.add_argument("--reference", default=None, help="D1's name in the evaluation (its rollouts: the held-out RMSE)")
-    c.add_argument("--heldout-rmse", type=float, default=None, help="[N] the held-out RMSE, given")
-    c.add_argument("--grf-model", default=None, help="shipped GRF model whose JSON holds the held-out RMSE (c1, ...)")
-    c.add_argument("--footwear", default="barefoot", help="cells judged ('all': every cell)")
-    c.add_argument("--json", default=None, help="write the report here ('-': to stdout)")
-    c.set_defaults(func=_run_critic)
-    f = add_parser(d2, "phases", help="a frozen critic's error per contact phase (swing, touchdown, stance) on rollouts")
-    f.add_argument("policies", nargs="+", metavar="POLICY", help="exported policies or checkpoints (D1, D2, ...)")
-    f.add_argument("--grf-model", required=True, help="the critic: a shipped GRF model name (c1_imu, ...) or a path")
-    f.add_argument("--output", default="peak", choices=("peak", "mean"), help="the critic's head (D2's: peak)")
-    f.add_argument("--truth", default=None, choices=("peak", "mean"), help="scored against (default: as --output)")
-    f.add_argument("--imu-floor", action="store_true",
-                   help="the step-mean critic floored at the IMU's momentum balance (train --grf-imu-floor)")
-    f.add_argument("--footwear", nargs="+", default=["barefoot"])
-    f.add_argument("--floors", nargs="+", default=["concrete", "wood", "carpet", "yoga_mat"])
-    f.add_argument("--command", type=float, nargs=3, default=(1.2, 0.0, 0.0), metavar=("VX", "VY", "WZ"))
-    f.add_argument("--trials", type=int, default=2, help="worlds per cell")
-    f.add_argument("--seconds", type=float, default=10.0)
-    f.add_argument("--settle", type=float, default=2.0, help="seconds from the standing start not scored")
-    f.add_argument("--device", default="cpu")
-    f.add_argument("--seed", type=int, default=0)
-    f.add_argument("--json", default=None, help="write the report here ('-': to stdout, the table to stderr)")
-    f.set_defaults(func=_run_phases)
