@@ -91,6 +91,7 @@ def env_config_from_layout(layout: dict):
         sim_dt=sim_dt, decimation=int(round(float(layout.get("control_dt", 0.02)) / sim_dt)), history_length=history,
         action_mode=layout.get("action_mode", action.get("mode", "delta")), action_clip=float(action.get("clip", 5.0)),
         action_scale=float(scale), gains=layout.get("gains", "quietwalk"), gait=gait,
+        foot_collision=layout.get("foot_collision", "auto"),  # the feet it trained on (older exports: not recorded)
     )  # fmt: skip
     return cfg.validate()
 

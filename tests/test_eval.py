@@ -203,6 +203,31 @@ def test_rollout_drives_mixed_footwear_and_floors_per_world():
     assert set(run.stats()) == {"a", "b", "c"}
 
 
+def test_a_barefoot_cell_stands_on_the_same_feet_beside_shoes_or_alone():
+    """The 8-sphere feet every curriculum with shoes trains on, in every cell: a barefoot-only evaluation once took the
+    menagerie's 4 spheres ("auto"), and its barefoot forces differed from the same cells' beside shod ones."""
+    import dataclasses
+
+    from quietwalk_warp.eval.cells import Cell, cell_foot_collision, env_config_for
+    from quietwalk_warp.policies import env_config_from_layout, load_policy
+    from quietwalk_warp.rl.export import policy_layout
+
+    pol = load_policy(MODELS / "d1_policy.pt")  # an export that does not record its feet: "auto"
+    alone = [Cell("a", (1.2, 0.0, 0.0), "barefoot", "concrete")]
+    beside = alone + [Cell("b", (1.2, 0.0, 0.0), "sneaker", "concrete")]
+    for cells in (alone, beside):
+        assert env_config_for(pol, cells, trials=1, seconds=1.0, device="cpu", seed=0).foot_collision == "spheres"
+    assert cell_foot_collision("spheres", ("barefoot",)) == "spheres"
+    assert cell_foot_collision("menagerie", ("barefoot",)) == "menagerie"  # trained on them, and nothing is shod
+    assert cell_foot_collision("menagerie", ("barefoot", "high_heel")) == "spheres"
+    # an export records the feet it trained on, and the loader reads them back
+    cfg = dataclasses.replace(pol.base_env, foot_collision="spheres")
+    layout = policy_layout(cfg)
+    assert layout["foot_collision"] == "spheres" and env_config_from_layout(layout).foot_collision == "spheres"
+    layout.pop("foot_collision")
+    assert env_config_from_layout(layout).foot_collision == "auto"
+
+
 def test_terrain_protocol_is_one_rollout_with_a_tile_per_terrain():
     from quietwalk_warp.envs import surfaces
     from quietwalk_warp.eval.protocols import TERRAIN_SPEED, TERRAINS, run_terrain, terrain_strip

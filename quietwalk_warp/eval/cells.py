@@ -74,6 +74,14 @@ class CellRun:
         return out
 
 
+def cell_foot_collision(trained: str, footwear) -> str:
+    """The foot model of an evaluation or collection env: the 8-sphere feet (``spheres``) that every footwear is
+    written into and every curriculum with shoes trains on, unless the policy was trained on the menagerie's barefoot
+    spheres and every world is barefoot. Never ``auto``: that picks the menagerie for a barefoot-only env, so a
+    barefoot cell would stand on other feet, and read other forces, than the same cell beside a shod one."""
+    return "menagerie" if trained == "menagerie" and set(footwear) == {"barefoot"} else "spheres"
+
+
 def env_config_for(policy, cells: list[Cell], *, trials: int, seconds: float, device: str, seed: int,
                    terrain: str | None = None, env_overrides: dict | None = None):  # fmt: skip
     """The env config of a cell run: the policy's env with one world per cell x trial, each world's footwear,
@@ -103,7 +111,7 @@ def env_config_for(policy, cells: list[Cell], *, trials: int, seconds: float, de
     cfg = dataclasses.replace(
         base, num_envs=n, device=device, seed=seed, reset_yaw=False, footwear=footwear, footwear_mix=None,
         surface=surface, terrain=terrain, commands=commands, domain_rand=dr,
-        foot_collision="auto" if set(footwear) == {"barefoot"} else "spheres",
+        foot_collision=cell_foot_collision(base.foot_collision, footwear),
         episode_length_s=max(base.episode_length_s, seconds + 1.0), **(env_overrides or {}),
     )  # fmt: skip
     cfg.noise = dataclasses.replace(cfg.noise, enabled=False)

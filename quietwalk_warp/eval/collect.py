@@ -20,6 +20,7 @@ import numpy as np
 import torch
 
 from ..grf.collect import FIELDS, MODE_COMMANDS, SCRIPTED_MODES, SwayController, _mode_commands, _sessions
+from .cells import cell_foot_collision
 from .rollout import StepInfo, rollout
 
 _SOURCES = {"q": "q", "qd": "qd", "qdd": "qdd", "base_ang_vel": "base_ang_vel",
@@ -91,7 +92,7 @@ def collect(out: str | Path, *, policy: str | None = None, modes=None,
                 worlds = num_envs if split == "auto" else max(1, min(num_envs, test_sessions_per_mode))
                 cfg = dataclasses.replace(env_cfg, num_envs=worlds, device=device, seed=n_sessions_seed + 17 * mi,
                                           footwear=fw, surface=sf, footwear_mix=None,
-                                          foot_collision="auto")  # shoes need the 8-sphere feet  # fmt: skip
+                                          foot_collision=cell_foot_collision(env_cfg.foot_collision, fw))  # fmt: skip
                 cfg.noise = dataclasses.replace(cfg.noise, enabled=False)
                 # each session holds its command: never resampled (written after the build)
                 cfg.commands = dataclasses.replace(cfg.commands, fixed=None, resample_time=(1e9, 1e9))

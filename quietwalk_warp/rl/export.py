@@ -8,6 +8,7 @@ from pathlib import Path
 import torch
 
 from .. import robot
+from ..envs.sim_build import resolve_foot_collision
 from ..io import atomic_write, atomic_write_json
 
 OBS_LAYOUT = [
@@ -39,6 +40,7 @@ def policy_layout(env_cfg) -> dict:
         "control_dt": env_cfg.control_dt, "sim_dt": env_cfg.sim_dt, "gains": env_cfg.gains,
         "gains_table": robot.GAIN_PRESETS[env_cfg.gains], "default_pose": robot.DEFAULT_POSE.tolist(),
         "joint_names": list(robot.JOINT_NAMES), "action_mode": env_cfg.action_mode,
+        "foot_collision": resolve_foot_collision(env_cfg),
     }  # fmt: skip
 
 
