@@ -280,7 +280,12 @@ def test_phases_scores_the_floored_critic_that_a_grf_imu_floor_run_trains_agains
     # the same rollout (same seed): the floor only ever raises the critic's forces, and the truth is untouched
     assert tables["floored"]["all"]["pred_n"] >= tables["raw"]["all"]["pred_n"] - 1e-6
     assert tables["floored"]["all"]["true_n"] == pytest.approx(tables["raw"]["all"]["true_n"])
-    assert main([*base[:-2], "--output", "peak", "--imu-floor"]) == 2  # the balance bounds the step mean only
+    # the peak head floored: each foot at least the floored step mean, so never below the raw peak
+    for name, extra in (("peak", []), ("peak_floored", ["--imu-floor"])):
+        assert main([*base[:-2], "--output", "peak", *extra, "--json", str(tmp_path / f"{name}.json")]) == 0
+        tables[name] = json.loads((tmp_path / f"{name}.json").read_text())["phases"]["d1_policy"]
+    assert tables["peak_floored"]["all"]["pred_n"] >= tables["peak"]["all"]["pred_n"] - 1e-6
+    assert tables["peak_floored"]["all"]["pred_n"] >= tables["floored"]["all"]["pred_n"] - 1e-6
 
 
 def test_landing_substeps_counts_landings_after_a_swing_by_their_substep():

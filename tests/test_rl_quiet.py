@@ -348,6 +348,33 @@ def test_momentum_floor_raises_an_under_reading_critic_to_the_imu_total():
         momentum_floor_provider(with_estimates(lambda e: reads, "grf_max"))
 
 
+def test_peak_floor_keeps_each_foot_at_least_its_floored_step_mean():
+    from types import SimpleNamespace
+
+    import numpy as np
+
+    from quietwalk_warp.grf.predictor import peak_floor_provider, with_estimates
+
+    env = SimpleNamespace(sim=SimpleNamespace(world_mass=np.array([30.0, 30.0])),
+                          imu_acc=torch.tensor([[0.0, 0.0, 9.81]] * 2),
+                          projected_gravity=torch.tensor([[0.0, 0.0, -1.0]] * 2),
+                          grf_max=torch.full((2, 2), float("nan")))  # the truth: never read
+    total = 30.0 * 9.81
+    # world 0: the peak head reads a landing below the body weight the mean head (floored) says the feet carry;
+    # world 1: a landing spike above every mean: passed unchanged
+    peak = torch.tensor([[20.0, 5.0], [700.0, 40.0]])
+    mean = torch.tensor([[100.0, 0.0], [250.0, 60.0]])  # world 0 under-reads: floored to its split of 294.3 N
+    critic = peak_floor_provider(with_estimates(lambda e: peak, "grf_max"), with_estimates(lambda e: mean, "grf_mean"))
+    assert critic.estimates == "grf_max"
+    out = critic(env)
+    split = torch.tensor([101.0, 1.0]) / 102.0 * total
+    torch.testing.assert_close(out[0], torch.maximum(peak[0], split))
+    torch.testing.assert_close(out[1], torch.tensor([700.0, 60.0]))
+    assert (out >= peak).all() and torch.isfinite(out).all()
+    with pytest.raises(ValueError, match="expected 'grf_max'"):
+        peak_floor_provider(with_estimates(lambda e: mean, "grf_mean"), with_estimates(lambda e: mean, "grf_mean"))
+
+
 def test_train_takes_several_predictors_as_one_critic(tmp_path, capsys):
     from quietwalk_warp.cli import main
 
@@ -361,5 +388,7 @@ def test_train_takes_several_predictors_as_one_critic(tmp_path, capsys):
     capsys.readouterr()
     assert main([*base, "--grf-predictor", "c1_imu", "--grf-output", "mean", "--grf-imu-floor"]) == 0
     assert "floored at the IMU's momentum balance (mean force)" in capsys.readouterr().err
-    assert main([*base, "--grf-predictor", "c1_imu", "--grf-imu-floor"]) == 2  # c1_imu's auto output is its peak
-    assert "--grf-imu-floor" in capsys.readouterr().err
+    # c1_imu's auto output is its peak head: each foot at least its floored step mean
+    assert main([*base, "--grf-predictor", "c1_imu", "--grf-imu-floor"]) == 0
+    assert "at least its step mean floored at the IMU's momentum balance (peak force)" in capsys.readouterr().err
+    assert main([*base, "--grf-predictor", "c1_tau", "--grf-output", "mean", "--grf-imu-floor"]) == 0

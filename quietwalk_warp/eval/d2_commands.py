@@ -107,7 +107,7 @@ def _run_critic(args) -> int:
 
 
 def _run_phases(args) -> int:
-    from ..grf.predictor import GRFPredictor, momentum_floor_provider
+    from ..grf.predictor import GRFPredictor, momentum_floor_provider, peak_floor_provider
     from ..models import grf_model_path
     from ..policies import load_policy
     from .cells import Cell, run_cells
@@ -115,9 +115,10 @@ def _run_phases(args) -> int:
 
     if args.trials < 1 or args.seconds <= args.settle:
         raise ValueError(f"--trials >= 1 and --seconds > --settle expected, got {args.trials}, {args.seconds}")
-    if args.imu_floor and args.output != "mean":
-        raise ValueError("--imu-floor: the momentum balance bounds the step-mean force; pass --output mean")
     predictor = GRFPredictor.from_checkpoint(grf_model_path(args.grf_model), args.device, output=args.output)
+    mean_predictor = None
+    if args.imu_floor and args.output == "peak":  # the peak head floored at the same model's floored step mean
+        mean_predictor = GRFPredictor.from_checkpoint(grf_model_path(args.grf_model), args.device, output="mean")
     truth = args.truth or ("peak" if args.output == "peak" else "mean")
     cells = [Cell(f"{fw}/{fl}", tuple(args.command), fw, fl) for fw in args.footwear for fl in args.floors]
     tables, landings, masses = {}, {}, {}
@@ -125,7 +126,8 @@ def _run_phases(args) -> int:
         policy = load_policy(path, args.device)
         critic = predictor.grf_provider()
         if args.imu_floor:  # the critic a --grf-imu-floor run was trained against
-            critic = momentum_floor_provider(critic)
+            critic = (peak_floor_provider(critic, mean_predictor.grf_provider()) if mean_predictor is not None
+                      else momentum_floor_provider(critic))  # fmt: skip
         observer = CriticPhaseObserver(critic, truth=truth, skip_s=args.settle)
         run = run_cells(policy, cells, trials=args.trials, seconds=args.seconds, settle_s=args.settle,
                         device=args.device, seed=args.seed, observers=(observer,),
@@ -185,7 +187,8 @@ def register(sub) -> None:
     f.add_argument("--output", default="peak", choices=("peak", "mean"), help="the critic's head (D2's: peak)")
     f.add_argument("--truth", default=None, choices=("peak", "mean"), help="scored against (default: as --output)")
     f.add_argument("--imu-floor", action="store_true",
-                   help="the step-mean critic floored at the IMU's momentum balance (train --grf-imu-floor)")
+                   help="the critic floored at the IMU's momentum balance (train --grf-imu-floor): the step mean, "
+                        "or with --output peak each foot's peak at least its floored step mean")  # fmt: skip
     f.add_argument("--footwear", nargs="+", default=["barefoot"])
     f.add_argument("--floors", nargs="+", default=["concrete", "wood", "carpet", "yoga_mat"])
     f.add_argument("--command", type=float, nargs=3, default=(1.2, 0.0, 0.0), metavar=("VX", "VY", "WZ"))

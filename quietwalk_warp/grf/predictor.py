@@ -270,6 +270,28 @@ def momentum_floor_provider(provider: Callable, *, eps_n: float = 1.0) -> Callab
     return with_estimates(provide, "grf_mean")
 
 
+def peak_floor_provider(peak: Callable, mean: Callable) -> Callable:
+    """A landing-peak critic (``peak``: ``env -> (N, 2)`` [N], the within-step max) that never reads a foot below its
+    floored step mean (``mean``: a step-mean critic, floored here by ``momentum_floor_provider``): a foot's maximum
+    over the substeps is at least its mean over them, so the momentum balance bounds the peak from below too.
+
+    Why: the step-mean term lowers a landing's step force but not the 500 Hz spike inside the step
+    (``docs/results/d2_round5_2026-12-22.md``: -24 % landing force, +8 % peak); a peak head prices that spike, and
+    this floor keeps it from being fooled in the direction the unfloored critics were (reading less than the body
+    carries). Both critics read the same env; no ground-truth force enters.
+    """
+    for name, provider, want in (("peak", peak, "grf_max"), ("mean", mean, "grf_mean")):
+        got = getattr(provider, "estimates", want)
+        if got != want:
+            raise ValueError(f"peak floor: the {name} critic estimates {got!r}, expected {want!r}")
+    floored_mean = momentum_floor_provider(mean)
+
+    def provide(env) -> torch.Tensor:
+        return torch.maximum(peak(env), floored_mean(env))
+
+    return with_estimates(provide, "grf_max")
+
+
 def imu_total_force(imu_acc: torch.Tensor, gravity_dir: torch.Tensor, mass_kg: float) -> torch.Tensor:
     """(N,) [N] ``mass_kg`` x the pelvis's vertical specific force: ``imu_acc`` (N, 3) [m/s^2] and the unit gravity
     direction (N, 3), both in the pelvis frame; standing still this is m g, in free fall 0."""

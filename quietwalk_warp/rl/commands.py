@@ -77,8 +77,9 @@ def _train(args) -> int:
 def _grf_provider(args, device: str):
     """The frozen critic of the impact term: one predictor, or several as one pessimistic critic (their mean +
     ``--grf-kappa`` x their std, ``grf.predictor.pessimistic_provider``), floored at the IMU's momentum balance with
-    ``--grf-imu-floor`` (``grf.predictor.momentum_floor_provider``)."""
-    from ..grf.predictor import GRFPredictor, momentum_floor_provider, pessimistic_provider
+    ``--grf-imu-floor`` (``grf.predictor.momentum_floor_provider``; a peak critic: each foot at least its floored step
+    mean, ``grf.predictor.peak_floor_provider``)."""
+    from ..grf.predictor import GRFPredictor, momentum_floor_provider, peak_floor_provider, pessimistic_provider
     from ..grf.train import load_checkpoint as load_grf_checkpoint
     from ..models import grf_model_path
 
@@ -96,11 +97,14 @@ def _grf_provider(args, device: str):
     how = f"{names[0]}" if len(names) == 1 else f"{' + '.join(names)} (mean + {args.grf_kappa:g} std)"
     critic = providers[0] if len(providers) == 1 else pessimistic_provider(providers, args.grf_kappa)
     if getattr(args, "grf_imu_floor", False):
-        if output != "mean":
-            raise ValueError(f"--grf-imu-floor: the momentum balance bounds the step-mean force; {how} feeds its "
-                             f"{output} force (pass --grf-output mean)")  # fmt: skip
-        critic = momentum_floor_provider(critic)
-        how += ", floored at the IMU's momentum balance"
+        if output == "mean":
+            critic = momentum_floor_provider(critic)
+            how += ", floored at the IMU's momentum balance"
+        else:  # the peak head, never below the same models' floored step mean (a foot's max >= its mean)
+            means = [GRFPredictor(m, compile=_grf_compile(args, device), output="mean").grf_provider() for m in models]
+            mean = means[0] if len(means) == 1 else pessimistic_provider(means, args.grf_kappa)
+            critic = peak_floor_provider(critic, mean)
+            how += ", each foot at least its step mean floored at the IMU's momentum balance"
     print(f"impact term fed by {how} ({output} force)", file=sys.stderr)  # stdout: --dry-run JSON
     return critic
 
@@ -249,7 +253,8 @@ def register(sub) -> None:
                    help="raise the critic's step-mean forces, where they sum to less, to the robot's mass x the pelvis "
                    "accelerometer's vertical specific force (the floating base's momentum balance; the critic's "
                    "left/right split kept): a policy cannot earn the penalty's relief by making the critic under-read "
-                   "the body's weight. Step-mean output only")
+                   "the body's weight. With the landing-peak output: each foot's peak at least its floored step "
+                   "mean (a foot's maximum over the substeps is at least its mean)")
     p.add_argument("--grf-compile", action=argparse.BooleanOptionalAction, default=None,
                    help="torch.compile the GRF predictor (fewer, fused kernels; the first step compiles; a failed "
                    "compile falls back to eager with a warning). Default: on for a CUDA env, where it measured "
