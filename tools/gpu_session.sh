@@ -6,8 +6,10 @@
 # 14 MiB Warp kernel cache) no longer fits beside the tree. Carry the cache in a call of its own first
 # (`mkdir -p /root/.cache/warp && tar xJf .gpu/p3b/warp-kernel-cache.tar.xz -C /root/.cache/warp && touch
 # /root/.cache/warp/.seeded`, carry [".gpu/p3b"]), then the bundle's last part with setup-device.sh (.gpu/p3a);
-# later calls on the warm machine `source /tmp/setup.sh` (a copy made by the first) and carry nothing. A larger tree:
-# PART_MB=20 bash ../shared/gpu/prepare.sh (more, smaller parts). The machine's copy of .git can keep an older HEAD
+# later calls on the warm machine `source /tmp/setup.sh` (a copy made by the first) and carry nothing. A larger tree
+# (~25 MiB tracked leaves 39 MiB beside it): PART_MB=20 bash ../shared/gpu/prepare.sh (more, smaller parts), or split
+# the staged parts again, in order (`cat p1/* p2/* p3a/bundle.part* | split -b 20M -d -a 2 - bundle.part`), one part a
+# call and the last beside setup-device.sh (it copies its own folder's parts into /tmp/stage, then unpacks them all). The machine's copy of .git can keep an older HEAD
 # under the current files: start a command with QUIETWALK_GIT_REVISION=<this checkout's HEAD> so that the
 # checkpoints record the revision that ran.
 # The staged Warp has no CPU kernel compiler: run CPU-side steps (export, CPU tests) on the developer machine.
@@ -20,7 +22,8 @@
 #   RUNS="d2:g1-quiet:--grf-predictor c1_imu;d1c:g1-d1-continued:" bash tools/gpu_session.sh multi SECONDS
 #                                              # several resumable training pieces at once -> $OUT/checkpoint_NAME.pt
 #     D2 with its sweep and controls (docs/results/d2_sweep_2026-12-21.md: six at 2,048 worlds, ~85 k steps/s
-#     together on an H200, 345 iterations in three calls of 480 s; COMMON="... --max-iterations 345" on the last):
+#     together on an H200, 345 iterations in three calls of 480 s; COMMON="... --max-iterations 345" on the last;
+#     on an H100 three processes give ~56 k together and six ~83 k: d2_round5_2026-12-22.md):
 #     NENV=2048 RUNS="d2:g1-quiet:--grf-predictor c1_imu;d2_a3e-6:g1-quiet:--grf-predictor c1_imu --alpha 3e-6;
 #       d2_a3e-5:g1-quiet:--grf-predictor c1_imu --alpha 3e-5;d1c:g1-d1-continued:;cv:g1-contact-velocity:;
 #       oracle:g1-quiet-oracle:" (one line, no breaks); BESIDE: a job beside them (below)
