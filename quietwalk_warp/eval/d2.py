@@ -2,8 +2,8 @@
 
 * ``pick_d2``: the stated rule that picks D2 among the sweep's policies from one ``quietwalk eval --protocol paper``
   JSON (D1 and the sweep evaluated together, so every policy meets the same cells and seeds), or from several under
-  other seeds (``pool_evaluations``: the 500 Hz peak moves by up to ~15 % between seeds where the trials of one
-  evaluation agree within a few, so a reduction must hold in each);
+  other seeds (``pool_evaluations``: a reduction must hold under each seed, so that one within the evaluation's
+  noise does not pick D2; D2 round 5's two seeds agreed within 2 % of the peak and 0.1 dB);
 * ``critic_exploitation``: from a run's training history (``Trainer.history`` rows), whether the frozen predictor's
   impact fell while the true force did not (the policy found states where its critic under-predicts);
 * ``closed_loop_check``: the predictor's RMSE on D2's own rollouts against its held-out RMSE (the target: <= 1.5 x).
@@ -147,13 +147,14 @@ def pick_d2(result: dict | list[dict], *, d1: str, alphas: dict[str, float], foo
     results = result if isinstance(result, list) else [result]
     result = pool_evaluations(results)
     base = policy_row(result, d1, footwear=footwear, metric=metric)
+    bases = [policy_row(r, d1, footwear=footwear, metric=metric) for r in results]  # D1 under each seed
     kind = IMPACT_METRICS[metric]
     rows = {}
     for name, alpha in alphas.items():
         row = policy_row(result, name, footwear=footwear, metric=metric)
         reduction, ratio = _versus(row, base, kind)
-        each = [_versus(policy_row(r, name, footwear=footwear, metric=metric),
-                        policy_row(r, d1, footwear=footwear, metric=metric), kind)[0] for r in results]  # fmt: skip
+        each = [_versus(policy_row(r, name, footwear=footwear, metric=metric), b, kind)[0]
+                for r, b in zip(results, bases)]  # fmt: skip
         why = []
         if not math.isfinite(reduction):
             why.append(f"{metric} not measured")
