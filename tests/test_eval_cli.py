@@ -88,12 +88,12 @@ def test_the_figures_of_a_shod_only_evaluation_use_its_footwear():
 def test_sim2sim_runs_a_second_and_matches_the_envs_first_observations():
     from quietwalk_warp.eval.cells import Cell, build_env
     from quietwalk_warp.eval.rollout import rollout
-    from quietwalk_warp.eval.sim2sim import mujoco_rollout
+    from quietwalk_warp.eval.sim2sim import ENV_SIDE, mujoco_rollout
     from quietwalk_warp.policies import load_policy
 
     pol = load_policy(MODELS / "d1_policy.pt")
     env = build_env(pol, [Cell("s", (1.2, 0.0, 0.0), "barefoot", "flat")], trials=1, seconds=1.0,
-                    env_overrides={"reset_joint_noise": 0.0})  # fmt: skip
+                    env_overrides=ENV_SIDE)  # fmt: skip
     seen = [env.get_observations()["policy"][0].clone()]
 
     class Obs:
@@ -145,11 +145,12 @@ def test_sim2sim_collides_what_the_env_collides():
     """MuJoCo C's collision set is the env's (the 4 foot spheres per foot, their contact parameters, against the
     floor): with the MJCF's meshes the D1's swing foot struck the other shank and read as a touchdown."""
     from quietwalk_warp.eval.cells import Cell, build_env
-    from quietwalk_warp.eval.sim2sim import MujocoG1
+    from quietwalk_warp.eval.sim2sim import ENV_SIDE, MujocoG1
     from quietwalk_warp.policies import load_policy
 
     pol = load_policy(MODELS / "d1_policy.pt")
-    env = build_env(pol, [Cell("s", (1.2, 0.0, 0.0), "barefoot", "flat")], trials=1, seconds=1.0)
+    env = build_env(pol, [Cell("s", (1.2, 0.0, 0.0), "barefoot", "flat")], trials=1, seconds=1.0,
+                    env_overrides=ENV_SIDE)  # fmt: skip
     env_geoms = _colliding_geoms(env.sim.solver.mj_model, env.sim.solver.mjw_model)
     mj = MujocoG1(pol.layout).m
     assert len(env_geoms[0]) == 8 and env_geoms[1] == [0]  # 8 foot spheres, one plane

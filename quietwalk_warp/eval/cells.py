@@ -108,11 +108,13 @@ def env_config_for(policy, cells: list[Cell], *, trials: int, seconds: float, de
     dr = DomainRandConfig(enabled=perturbed, action_latency_substeps=(0, latency), obs_latency_steps=(0, 0),
                           friction_scale=(1.0, 1.0), added_mass=(0.0, 0.0), com_shift=0.0, kp_scale=(1.0, 1.0),
                           kd_scale=(1.0, 1.0), effort_scale=(1.0, 1.0), joint_offset=0.0, push_velocity=0.0)
+    overrides = dict(env_overrides or {})
+    # a foot_collision given (sim2sim: the menagerie feet its MJCF has) replaces the cells' choice
+    feet = overrides.pop("foot_collision", None) or cell_foot_collision(base.foot_collision, footwear)
     cfg = dataclasses.replace(
         base, num_envs=n, device=device, seed=seed, reset_yaw=False, footwear=footwear, footwear_mix=None,
-        surface=surface, terrain=terrain, commands=commands, domain_rand=dr,
-        foot_collision=cell_foot_collision(base.foot_collision, footwear),
-        episode_length_s=max(base.episode_length_s, seconds + 1.0), **(env_overrides or {}),
+        surface=surface, terrain=terrain, commands=commands, domain_rand=dr, foot_collision=feet,
+        episode_length_s=max(base.episode_length_s, seconds + 1.0), **overrides,
     )  # fmt: skip
     cfg.noise = dataclasses.replace(cfg.noise, enabled=False)
     return cfg

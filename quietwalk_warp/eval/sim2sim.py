@@ -30,6 +30,9 @@ from .observers import GRAVITY
 CONTACT_THRESHOLD = 1.0  # [N] per-foot vertical force above which a foot is in contact (the env's default)
 COLLISIONS = ("feet", "mjcf")
 """``MujocoG1(collisions=...)``: the env's set (the feet's spheres against the floor) or the MJCF's (every geom)."""
+ENV_SIDE = {"reset_joint_noise": 0.0, "foot_collision": "menagerie"}
+"""The env side's overrides: the reset pose exactly, and the menagerie's 4 foot spheres, the feet the MJCF MuJoCo C
+runs has (an evaluation cell otherwise stands on the 8-sphere feet the policies train on)."""
 
 
 class MujocoG1:
@@ -249,7 +252,7 @@ def compare(path: str | Path, *, command=(1.2, 0.0, 0.0), seconds: float = 10.0,
     steps, settle = int(round(seconds / 0.02)), int(round(settle_s / 0.02))
     masses = []
     run = run_cells(pol, [Cell("sim2sim", tuple(cmd), "barefoot", surface)], trials=trials, seconds=seconds,
-                    settle_s=settle_s, seed=seed, env_overrides={"reset_joint_noise": 0.0},
+                    settle_s=settle_s, seed=seed, env_overrides=ENV_SIDE,
                     on_env=lambda env: masses.append(float(world_mass_kg(env)[0])))  # fmt: skip
     env_m = {k: (float(v[0]) if np.ndim(v) == 1 else np.asarray(v[0]).tolist()) for k, v in run.worlds.items()}
     mj = mujoco_rollout(pol, cmd, steps, mjcf=mjcf, collisions=collisions)
