@@ -28,6 +28,7 @@ from quietwalk_warp.grf.windows import WindowSet
 from quietwalk_warp.models import grf_model_path
 from quietwalk_warp.robot import g1_mjcf_path
 
+
 def nominal_mass_kg() -> float:
     """[kg] the G1 model's total mass (every body of the MJCF; no footwear, no payload)."""
     return float(mujoco.MjModel.from_xml_path(str(g1_mjcf_path())).body_mass.sum())

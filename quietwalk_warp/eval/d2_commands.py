@@ -118,7 +118,7 @@ def _run_phases(args) -> int:
     predictor = GRFPredictor.from_checkpoint(grf_model_path(args.grf_model), args.device, output=args.output)
     mean_predictor = None
     if args.imu_floor and args.output == "peak":  # the peak head floored at the same model's floored step mean
-        mean_predictor = GRFPredictor.from_checkpoint(grf_model_path(args.grf_model), args.device, output="mean")
+        mean_predictor = GRFPredictor(predictor.model, output="mean")
     truth = args.truth or ("peak" if args.output == "peak" else "mean")
     cells = [Cell(f"{fw}/{fl}", tuple(args.command), fw, fl) for fw in args.footwear for fl in args.floors]
     tables, landings, masses = {}, {}, {}

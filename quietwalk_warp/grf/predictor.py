@@ -280,11 +280,10 @@ def peak_floor_provider(peak: Callable, mean: Callable) -> Callable:
     this floor keeps it from being fooled in the direction the unfloored critics were (reading less than the body
     carries). Both critics read the same env; no ground-truth force enters.
     """
-    for name, provider, want in (("peak", peak, "grf_max"), ("mean", mean, "grf_mean")):
-        got = getattr(provider, "estimates", want)
-        if got != want:
-            raise ValueError(f"peak floor: the {name} critic estimates {got!r}, expected {want!r}")
-    floored_mean = momentum_floor_provider(mean)
+    got = getattr(peak, "estimates", "grf_max")
+    if got != "grf_max":
+        raise ValueError(f"peak floor: the peak critic estimates {got!r}, expected 'grf_max'")
+    floored_mean = momentum_floor_provider(mean)  # checks that ``mean`` is a step-mean critic
 
     def provide(env) -> torch.Tensor:
         return torch.maximum(peak(env), floored_mean(env))

@@ -93,17 +93,18 @@ def _grf_provider(args, device: str):
         raise ValueError(f"--grf-predictor {' '.join(names)}: some have the landing-peak head and some not; pass "
                          "--grf-output mean (every model has the step mean)")  # fmt: skip
     output = outputs.pop()
-    providers = [GRFPredictor(m, compile=_grf_compile(args, device), output=output).grf_provider() for m in models]
+    def head(out: str):  # the models' ``out`` force as one critic
+        providers = [GRFPredictor(m, compile=_grf_compile(args, device), output=out).grf_provider() for m in models]
+        return providers[0] if len(providers) == 1 else pessimistic_provider(providers, args.grf_kappa)
+
     how = f"{names[0]}" if len(names) == 1 else f"{' + '.join(names)} (mean + {args.grf_kappa:g} std)"
-    critic = providers[0] if len(providers) == 1 else pessimistic_provider(providers, args.grf_kappa)
+    critic = head(output)
     if getattr(args, "grf_imu_floor", False):
         if output == "mean":
             critic = momentum_floor_provider(critic)
             how += ", floored at the IMU's momentum balance"
         else:  # the peak head, never below the same models' floored step mean (a foot's max >= its mean)
-            means = [GRFPredictor(m, compile=_grf_compile(args, device), output="mean").grf_provider() for m in models]
-            mean = means[0] if len(means) == 1 else pessimistic_provider(means, args.grf_kappa)
-            critic = peak_floor_provider(critic, mean)
+            critic = peak_floor_provider(critic, head("mean"))
             how += ", each foot at least its step mean floored at the IMU's momentum balance"
     print(f"impact term fed by {how} ({output} force)", file=sys.stderr)  # stdout: --dry-run JSON
     return critic
