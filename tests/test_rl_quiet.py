@@ -392,3 +392,26 @@ def test_train_takes_several_predictors_as_one_critic(tmp_path, capsys):
     assert main([*base, "--grf-predictor", "c1_imu", "--grf-imu-floor"]) == 0
     assert "at least its step mean floored at the IMU's momentum balance (peak force)" in capsys.readouterr().err
     assert main([*base, "--grf-predictor", "c1_tau", "--grf-output", "mean", "--grf-imu-floor"]) == 0
+
+
+def test_the_contact_velocity_weight_scales_its_stages_alone(tmp_path, capsys):
+    from quietwalk_warp.cli import main
+    from quietwalk_warp.rl.config import D2_CONTACT_VELOCITY, with_contact_velocity
+
+    base = preset_g1_contact_velocity(8, "cpu")
+    cfg = with_contact_velocity(preset_g1_contact_velocity(8, "cpu"), -20.0)
+    got = [s.reward_weights.get("contact_velocity") for s in cfg.curriculum]
+    want = [s.reward_weights.get("contact_velocity") for s in base.curriculum]
+    assert got == pytest.approx([w * -20.0 / D2_CONTACT_VELOCITY for w in want]) and min(got) == pytest.approx(-20.0)
+    for s in cfg.curriculum:
+        s.reward_weights.pop("contact_velocity")
+    for s in base.curriculum:
+        s.reward_weights.pop("contact_velocity")
+    assert cfg.to_dict() == base.to_dict()  # stages, seed, footwear: the same
+    with pytest.raises(ValueError, match="no contact-velocity term"):
+        with_contact_velocity(preset_g1_quiet(8, "cpu"), -20.0)
+    with pytest.raises(ValueError, match="weight < 0"):
+        with_contact_velocity(preset_g1_contact_velocity(8, "cpu"), 5.0)
+    args = ["train", "--preset", "g1-contact-velocity", "--num-envs", "2", "--device", "cpu", "--dry-run",
+            "--run-dir", str(tmp_path / "r"), "--contact-velocity", "-20"]  # fmt: skip
+    assert main(args) == 0

@@ -113,7 +113,7 @@ def _grf_provider(args, device: str):
 def _train_in(args, run_dir: Path) -> int:
     from ..devices import resolve_device
     from ..io import finite_json
-    from .config import PRESETS, with_alpha
+    from .config import PRESETS, with_alpha, with_contact_velocity
     from .train import Trainer, read_checkpoint
 
     if args.preset not in PRESETS:
@@ -125,6 +125,8 @@ def _train_in(args, run_dir: Path) -> int:
         cfg.seed = args.seed
     if args.alpha is not None:
         with_alpha(cfg, args.alpha)
+    if args.contact_velocity is not None:
+        with_contact_velocity(cfg, args.contact_velocity)
     apply_overrides(cfg, args.set)
     if any(item.split("=", 1)[0] == "env.rewards.impact_alpha" for item in args.set or []) and \
             any(s.impact_alpha is not None for s in cfg.curriculum):  # fmt: skip
@@ -238,6 +240,9 @@ def register(sub) -> None:
     p.add_argument("--alpha", type=float, default=None, metavar="ALPHA",
                    help="final impact weight [1/N^2 per s] of g1-quiet / g1-quiet-oracle, the stages scaled with it "
                    "(the alpha sweep: rl.config.ALPHA_SWEEP); default the preset's (rl.config.D2_ALPHA)")
+    p.add_argument("--contact-velocity", type=float, default=None, metavar="WEIGHT",
+                   help="final weight [per s, < 0] of g1-contact-velocity's touchdown-speed term, the stages scaled "
+                   "with it (the control's own trade-off curve); default the preset's (rl.config.D2_CONTACT_VELOCITY)")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override a config field, e.g. --set ppo.learning_rate=5e-4 "
                    "--set env.rewards.weights.foot_slip=-0.5 (alpha: --alpha)")

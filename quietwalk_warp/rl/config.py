@@ -291,6 +291,27 @@ def with_alpha(cfg: TrainConfig, alpha: float) -> TrainConfig:
     return cfg
 
 
+def with_contact_velocity(cfg: TrainConfig, weight: float) -> TrainConfig:
+    """``cfg`` with the contact-velocity term's final weight set to ``weight`` [per s, < 0], every stage's weight
+    scaled by weight / the final one (as ``with_alpha`` does for the impact term), so the control's own trade-off
+    curve differs in that weight alone. In place; returns ``cfg``.
+
+    Raises:
+        ValueError: weight not finite and < 0, or a config whose curriculum has no contact-velocity term.
+    """
+    if not (isinstance(weight, (int, float)) and math.isfinite(weight) and weight < 0):
+        raise ValueError(f"--contact-velocity: expected a finite weight < 0 [per s], got {weight!r}")
+    final = min((s.reward_weights.get("contact_velocity", 0.0) for s in cfg.curriculum if s.reward_weights),
+                default=0.0)  # fmt: skip
+    if not final < 0:
+        raise ValueError(f"--contact-velocity: preset {cfg.task!r} has no contact-velocity term in its curriculum; "
+                         "it runs on g1-contact-velocity")  # fmt: skip
+    for s in cfg.curriculum:
+        if s.reward_weights and "contact_velocity" in s.reward_weights:
+            s.reward_weights["contact_velocity"] = s.reward_weights["contact_velocity"] / final * float(weight)
+    return cfg
+
+
 def final_alpha(cfg: TrainConfig | dict) -> float:
     """[1/N^2 per s] the largest impact alpha a config's curriculum reaches (0: no impact term); a ``TrainConfig``
     or its ``to_dict()`` (a checkpoint's ``train_config``)."""
