@@ -1,4 +1,5 @@
-"""The trained artifacts shipped with the package (D1 policy, GRF PINNs), each with a JSON of its provenance."""
+"""The trained artifacts shipped with the package (D1, D2 and its three controls, GRF PINNs), each with a JSON of its
+provenance."""
 
 from __future__ import annotations
 
