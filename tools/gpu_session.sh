@@ -9,7 +9,12 @@
 # later calls on the warm machine `source /tmp/setup.sh` (a copy made by the first) and carry nothing. A larger tree
 # (~25 MiB tracked leaves 39 MiB beside it): PART_MB=20 bash ../shared/gpu/prepare.sh (more, smaller parts), or split
 # the staged parts again, in order (`cat p1/* p2/* p3a/bundle.part* | split -b 20M -d -a 2 - bundle.part`), one part a
-# call and the last beside setup-device.sh (it copies its own folder's parts into /tmp/stage, then unpacks them all). The machine's copy of .git can keep an older HEAD
+# call and the last beside setup-device.sh (it copies its own folder's parts into /tmp/stage, then unpacks them all).
+# With D2 and its controls shipped the tracked tree is ~54 MiB, leaving ~10 MiB a call: 8 MB parts (.gpu/t00-t11 one
+# per call: `mkdir -p /tmp/stage && cp .gpu/tNN/* /tmp/stage/`), the Warp cache split likewise (`split -b 8M -d -a 1
+# warp-kernel-cache.tar.xz wc.part` into .gpu/wc0, .gpu/wc1: `mkdir -p /tmp/wc && cp .gpu/wcN/* /tmp/wc/`, then with
+# the last one `mkdir -p /root/.cache/warp && cat /tmp/wc/wc.part* | tar xJ -C /root/.cache/warp && touch
+# /root/.cache/warp/.seeded`), then .gpu/tlast (the last part + setup-device.sh). A staging call costs ~2.5 s. The machine's copy of .git can keep an older HEAD
 # under the current files: start a command with QUIETWALK_GIT_REVISION=<this checkout's HEAD> so that the
 # checkpoints record the revision that ran.
 # The staged Warp has no CPU kernel compiler: run CPU-side steps (export, CPU tests) on the developer machine.
