@@ -233,6 +233,19 @@ def test_critic_command_reads_a_shipped_history_and_an_evaluation(tmp_path, caps
     assert task == "g1-quiet" and len(rows) == 2
 
 
+def test_onset_table_bins_touchdowns_by_their_first_contact_substep():
+    from quietwalk_warp.eval.critic import onset_table
+
+    pred = [100.0, 300.0, 200.0, 50.0, 400.0]
+    true = [120.0, 500.0, 260.0, 0.0, 380.0]
+    phase = [1, 1, 1, 0, 2]  # two touchdowns at substep 3, one at 7; a swing and a stance step left out
+    onset = [3, 3, 7, -1, 0]
+    t = onset_table(pred, true, phase, onset)
+    assert set(t) == {"3", "7"}
+    assert t["3"] == {"n": 2, "true_n": 310.0, "pred_n": 200.0, "bias_n": -110.0}
+    assert t["7"] == {"n": 1, "true_n": 260.0, "pred_n": 200.0, "bias_n": -60.0}
+
+
 def test_phase_table_bins_by_contact_phase_against_hand_computed_values():
     from quietwalk_warp.eval.critic import phase_table
 
@@ -263,6 +276,10 @@ def test_phases_command_scores_the_shipped_critic_on_a_short_rollout(tmp_path, c
     assert table["stance"]["share"] > 0.2 and table["swing"]["share"] > 0.1
     assert table["stance"]["true_f2_share"] > 0.5 and table["swing"]["true_n"] < 5.0
     assert sum(report["landing_substep_histogram"]["d1_policy"]) >= 1  # a landing in the scored second
+    # the touchdown steps binned by the substep their contact begins in: 0-9 at 500 Hz / 50 Hz, each a touchdown
+    by_onset = table["touchdown_by_onset_substep"]
+    assert by_onset and all(0 <= int(k) < 10 and r["n"] >= 1 for k, r in by_onset.items())
+    assert sum(r["n"] for r in by_onset.values()) <= round(table["touchdown"]["share"] * 2 * 50) + 1
     assert 0.5 < report["landing_impulse_per_speed"]["d1_policy"]["median_kg"] < 20.0
     assert main(["d2", "phases", str(MODELS / "d1_policy.pt"), "--grf-model", "c1_imu", "--seconds", "1", "--settle", "1"]) == 2
 

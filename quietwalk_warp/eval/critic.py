@@ -36,7 +36,7 @@ class CriticPhaseObserver:
         self.provider, self.truth, self.skip_s = provider, truth, float(skip_s)
 
     def start(self, env, steps: int) -> None:
-        self.rows: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
+        self.rows: list[tuple[np.ndarray, ...]] = []
         self.step, self.skip_steps = 0, round(self.skip_s / env.dt)
 
     def observe(self, env, info: StepInfo) -> None:
@@ -46,13 +46,42 @@ class CriticPhaseObserver:
             return
         true = env.grf_max if self.truth == "peak" else env.grf_mean
         phase = torch.where(env.first_contact > 0, 1, torch.where(env.contact, 2, 0))
+        # the substep a foot's force first exceeds 1 N in this step (-1: none, or no 500 Hz record): where in the
+        # control step a landing falls, which a critic reading 50 Hz histories may see differently
+        onset = torch.full_like(phase, -1)
+        substeps = getattr(env, "grf_substeps", None)  # (N, S, 2) [N] with record_substeps
+        if substeps is not None:
+            above = substeps > ONSET_THRESHOLD_N
+            onset = torch.where(above.any(dim=1), above.int().argmax(dim=1), -1).to(phase.device)
         keep = (info.alive & ~info.dones).to(pred.device)  # a world reset this step holds its fresh state
-        self.rows.append(tuple(t[keep].detach().cpu().numpy() for t in (pred, true, phase)))
+        self.rows.append(tuple(t[keep].detach().cpu().numpy() for t in (pred, true, phase, onset)))
 
     def result(self) -> dict:
         if not self.rows:
             raise ValueError(f"critic phases: no step observed after the first {self.skip_s:g} s")
-        return phase_table(*(np.concatenate([r[i] for r in self.rows]) for i in range(3)))
+        pred, true, phase, onset = (np.concatenate([r[i] for r in self.rows]) for i in range(4))
+        table = phase_table(pred, true, phase)
+        if (onset >= 0).any():
+            table["touchdown_by_onset_substep"] = onset_table(pred, true, phase, onset)
+        return table
+
+
+ONSET_THRESHOLD_N = 1.0
+"""[N] a substep force above this is contact (``landing_substeps``' threshold)."""
+
+
+def onset_table(pred: np.ndarray, true: np.ndarray, phase: np.ndarray, onset: np.ndarray) -> dict:
+    """{substep: {"n", "true_n", "pred_n", "bias_n"}} over the touchdown foot-steps (phase 1), by the substep of the
+    step their contact begins in (arrays of one shape; ``onset`` -1 where unknown): whether the critic reads a
+    landing differently by where in the control step it falls."""
+    pred, true, phase, onset = (np.asarray(a).ravel() for a in (pred, true, phase, onset))
+    out = {}
+    for sub in np.unique(onset[(phase == 1) & (onset >= 0)]):
+        m = (phase == 1) & (onset == sub)
+        e = pred[m] - true[m]
+        out[str(int(sub))] = {"n": int(m.sum()), "true_n": round(float(true[m].mean()), 1),
+                              "pred_n": round(float(pred[m].mean()), 1), "bias_n": round(float(e.mean()), 1)}  # fmt: skip
+    return out
 
 
 def phase_table(pred: np.ndarray, true: np.ndarray, phase: np.ndarray) -> dict:
@@ -88,6 +117,13 @@ def phase_markdown(tables: dict[str, dict]) -> str:
                 continue
             lines.append(f"| {policy} | {name} | {r['share']:.2f} | {r['true_n']:.0f} | {r['pred_n']:.0f} | "
                          f"{r['bias_n']:+.0f} | {r['rmse_n']:.0f} | {r['true_f2_share']:.2f} | {r['pred_f2_share']:.2f} |")  # fmt: skip
+    onsets = {p: t["touchdown_by_onset_substep"] for p, t in tables.items() if t.get("touchdown_by_onset_substep")}
+    if onsets:
+        lines += ["", "touchdown steps by the substep their contact begins in (0 = first): count, true / predicted [N]",
+                  "", "| policy | substep | touchdowns | true [N] | predicted [N] | bias [N] |", "|---|---|---|---|---|---|"]
+        for policy, by_sub in onsets.items():
+            for sub, r in by_sub.items():
+                lines.append(f"| {policy} | {sub} | {r['n']} | {r['true_n']:.0f} | {r['pred_n']:.0f} | {r['bias_n']:+.0f} |")
     return "\n".join(lines)
 
 
