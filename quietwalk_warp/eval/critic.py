@@ -21,6 +21,8 @@ PHASES = ("swing", "touchdown", "stance")
 TRUTHS = ("peak", "mean")
 """The truth a critic is scored against: ``peak`` (``env.grf_max``, the max over the step's substeps: a landing-peak
 head's label, what D2's impact term penalises) or ``mean`` (``env.grf_mean``: the paper's step-mean force)."""
+ONSET_THRESHOLD_N = 1.0
+"""[N] a 500 Hz substep force above this is contact: where a landing begins within its control step."""
 
 
 class CriticPhaseObserver:
@@ -65,9 +67,6 @@ class CriticPhaseObserver:
             table["touchdown_by_onset_substep"] = onset_table(pred, true, phase, onset)
         return table
 
-
-ONSET_THRESHOLD_N = 1.0
-"""[N] a substep force above this is contact (``landing_substeps``' threshold)."""
 
 
 def onset_table(pred: np.ndarray, true: np.ndarray, phase: np.ndarray, onset: np.ndarray) -> dict:
@@ -119,11 +118,12 @@ def phase_markdown(tables: dict[str, dict]) -> str:
                          f"{r['bias_n']:+.0f} | {r['rmse_n']:.0f} | {r['true_f2_share']:.2f} | {r['pred_f2_share']:.2f} |")  # fmt: skip
     onsets = {p: t["touchdown_by_onset_substep"] for p, t in tables.items() if t.get("touchdown_by_onset_substep")}
     if onsets:
-        lines += ["", "touchdown steps by the substep their contact begins in (0 = first): count, true / predicted [N]",
-                  "", "| policy | substep | touchdowns | true [N] | predicted [N] | bias [N] |", "|---|---|---|---|---|---|"]
+        lines += ["", "touchdown steps by the substep their contact begins in (0 = first)", "",
+                  "| policy | substep | touchdowns | true [N] | predicted [N] | bias [N] |", "|---|" * 6]
         for policy, by_sub in onsets.items():
             for sub, r in by_sub.items():
-                lines.append(f"| {policy} | {sub} | {r['n']} | {r['true_n']:.0f} | {r['pred_n']:.0f} | {r['bias_n']:+.0f} |")
+                lines.append(f"| {policy} | {sub} | {r['n']} | {r['true_n']:.0f} | {r['pred_n']:.0f} | "
+                             f"{r['bias_n']:+.0f} |")
     return "\n".join(lines)
 
 
@@ -161,7 +161,8 @@ def landing_impulse_per_speed(substep_grf: np.ndarray, substep_z: np.ndarray, si
     return np.asarray(out)
 
 
-def landing_substeps(substep_grf: np.ndarray, *, threshold_n: float = 1.0, min_swing_substeps: int = 20) -> np.ndarray:
+def landing_substeps(substep_grf: np.ndarray, *, threshold_n: float = ONSET_THRESHOLD_N,
+                     min_swing_substeps: int = 20) -> np.ndarray:
     """Histogram (S,) of the substep within its control step (0 = the first of S) at which each landing's contact
     begins, from the 500 Hz forces ``substep_grf`` (T, N, 2, S) [N] (``SubstepObserver.result()``): a landing is a
     force rising above ``threshold_n`` after at least ``min_swing_substeps`` substeps without contact (taps and
