@@ -244,6 +244,11 @@ def test_onset_table_bins_touchdowns_by_their_first_contact_substep():
     assert set(t) == {"3", "7"}
     assert t["3"] == {"n": 2, "true_n": 310.0, "pred_n": 200.0, "bias_n": -110.0}
     assert t["7"] == {"n": 1, "true_n": 260.0, "pred_n": 200.0, "bias_n": -60.0}
+    from quietwalk_warp.eval.critic import phase_markdown, phase_table
+
+    table = {**phase_table(pred, true, phase), "touchdown_by_onset_substep": t}
+    text = phase_markdown({"d2": table}).splitlines()
+    assert "|---|---|---|---|---|---|" in text and "| d2 | 3 | 2 | 310 | 200 | -110 |" in text
 
 
 def test_phase_table_bins_by_contact_phase_against_hand_computed_values():

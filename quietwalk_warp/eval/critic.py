@@ -119,7 +119,7 @@ def phase_markdown(tables: dict[str, dict]) -> str:
     onsets = {p: t["touchdown_by_onset_substep"] for p, t in tables.items() if t.get("touchdown_by_onset_substep")}
     if onsets:
         lines += ["", "touchdown steps by the substep their contact begins in (0 = first)", "",
-                  "| policy | substep | touchdowns | true [N] | predicted [N] | bias [N] |", "|---|" * 6]
+                  "| policy | substep | touchdowns | true [N] | predicted [N] | bias [N] |", "|" + "---|" * 6]
         for policy, by_sub in onsets.items():
             for sub, r in by_sub.items():
                 lines.append(f"| {policy} | {sub} | {r['n']} | {r['true_n']:.0f} | {r['pred_n']:.0f} | "
