@@ -285,6 +285,10 @@ def test_phases_command_scores_the_shipped_critic_on_a_short_rollout(tmp_path, c
     by_onset = table["touchdown_by_onset_substep"]
     assert by_onset and all(0 <= int(k) < 10 and r["n"] >= 1 for k, r in by_onset.items())
     assert sum(r["n"] for r in by_onset.values()) <= round(table["touchdown"]["share"] * 2 * 50) + 1
+    # over the touchdown step and the next, each force is the max of the two: never below the touchdown step's own
+    two = table["touchdown_two_steps"]
+    assert two["n"] >= 1 and two["true_n"] >= table["touchdown"]["true_n"] - 1e-6
+    assert two["pred_n"] >= table["touchdown"]["pred_n"] - 1e-6
     assert 0.5 < report["landing_impulse_per_speed"]["d1_policy"]["median_kg"] < 20.0
     assert main(["d2", "phases", str(MODELS / "d1_policy.pt"), "--grf-model", "c1_imu", "--seconds", "1", "--settle", "1"]) == 2
 

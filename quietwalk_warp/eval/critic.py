@@ -23,6 +23,8 @@ TRUTHS = ("peak", "mean")
 head's label, what D2's impact term penalises) or ``mean`` (``env.grf_mean``: the paper's step-mean force)."""
 ONSET_THRESHOLD_N = 1.0
 """[N] a 500 Hz substep force above this is contact: where a landing begins within its control step."""
+TWO_STEP_KEYS = ("true_n", "pred_n", "bias_n", "rmse_n")
+"""What ``touchdown_two_steps`` reports of the touchdowns priced over their step and the next (beside ``n``)."""
 
 
 class CriticPhaseObserver:
@@ -39,6 +41,8 @@ class CriticPhaseObserver:
 
     def start(self, env, steps: int) -> None:
         self.rows: list[tuple[np.ndarray, ...]] = []
+        self.two_step_rows: list[tuple[np.ndarray, np.ndarray]] = []
+        self.prev = None
         self.step, self.skip_steps = 0, round(self.skip_s / env.dt)
 
     def observe(self, env, info: StepInfo) -> None:
@@ -57,6 +61,14 @@ class CriticPhaseObserver:
             onset = torch.where(above.any(dim=1), above.int().argmax(dim=1), -1).to(phase.device)
         keep = (info.alive & ~info.dones).to(pred.device)  # a world reset this step holds its fresh state
         self.rows.append(tuple(t[keep].detach().cpu().numpy() for t in (pred, true, phase, onset)))
+        # a landing priced over its touchdown step and the next: the max of each over the two steps, for the
+        # touchdowns of the step before (a landing late in its step shows in the next step's histories)
+        if self.prev is not None:
+            prev_pred, prev_true, prev_phase, prev_keep = self.prev
+            landed = (prev_phase == 1) & (prev_keep & keep)[:, None]
+            self.two_step_rows.append(tuple(torch.maximum(a, b)[landed].detach().cpu().numpy()
+                                            for a, b in ((prev_pred, pred), (prev_true, true))))  # fmt: skip
+        self.prev = tuple(t.detach().clone() for t in (pred, true.to(pred.device), phase.to(pred.device), keep))
 
     def result(self) -> dict:
         if not self.rows:
@@ -65,6 +77,11 @@ class CriticPhaseObserver:
         table = phase_table(pred, true, phase)
         if (onset >= 0).any():
             table["touchdown_by_onset_substep"] = onset_table(pred, true, phase, onset)
+        if self.two_step_rows:
+            two_pred, two_true = (np.concatenate([r[i] for r in self.two_step_rows]) for i in range(2))
+            if two_pred.size:
+                scored = phase_table(two_pred, two_true, np.ones_like(two_pred))["all"]
+                table["touchdown_two_steps"] = {"n": int(two_pred.size), **{k: scored[k] for k in TWO_STEP_KEYS}}
         return table
 
 
@@ -116,6 +133,12 @@ def phase_markdown(tables: dict[str, dict]) -> str:
                 continue
             lines.append(f"| {policy} | {name} | {r['share']:.2f} | {r['true_n']:.0f} | {r['pred_n']:.0f} | "
                          f"{r['bias_n']:+.0f} | {r['rmse_n']:.0f} | {r['true_f2_share']:.2f} | {r['pred_f2_share']:.2f} |")  # fmt: skip
+    two = {p: t["touchdown_two_steps"] for p, t in tables.items() if t.get("touchdown_two_steps")}
+    if two:
+        lines += ["", "touchdowns priced over their step and the next (the max of each over the two steps)", "",
+                  "| policy | touchdowns | true [N] | predicted [N] | bias [N] | RMSE [N] |", "|" + "---|" * 6]
+        lines += [f"| {p} | {r['n']} | {r['true_n']:.0f} | {r['pred_n']:.0f} | {r['bias_n']:+.0f} | "
+                  f"{r['rmse_n']:.0f} |" for p, r in two.items()]  # fmt: skip
     onsets = {p: t["touchdown_by_onset_substep"] for p, t in tables.items() if t.get("touchdown_by_onset_substep")}
     if onsets:
         lines += ["", "touchdown steps by the substep their contact begins in (0 = first)", "",
