@@ -88,6 +88,7 @@ def build_meta(ckpt: dict, layout: dict, args) -> dict:
     meta["model"] = f"{what}; PPO (rsl-rl 5.5.1), preset {task}"
     meta.update(name=args.name, trained_on=args.trained_on, train_config=ckpt["train_config"],
                 git_at_training=ckpt.get("git"), git_at_shipping=git_revision(), init_source=ckpt.get("init_source"),
+                reward_critic=ckpt.get("reward_critic"),
                 curriculum=curriculum_record(ckpt), training_history=ckpt.get("history", []))  # fmt: skip
     if args.suite:
         suite = json.loads(Path(args.suite).read_text())

@@ -206,6 +206,29 @@ def test_train_grf_predictor_takes_shipped_names(tmp_path, capsys):
     assert "missing.pt" in capsys.readouterr().err
 
 
+def test_checkpoints_record_the_grf_critic_and_a_resume_with_another_says_so(tmp_path, capsys):
+    """A run fed by a frozen predictor names it in its checkpoints (paths, SHA-256, head), so a shipped policy says
+    which critic it was trained against; resuming with another critic is announced and recorded."""
+    import hashlib
+
+    from quietwalk_warp.cli import main
+    from quietwalk_warp.models import grf_model_path
+    from quietwalk_warp.rl.train import read_checkpoint
+
+    base = ["train", "--preset", "tiny", "--num-envs", "2", "--device", "cpu", "--run-dir", str(tmp_path / "r"),
+            "--no-progress"]  # fmt: skip
+    assert main([*base, "--max-iterations", "1", "--grf-predictor", "c1"]) == 0
+    record = read_checkpoint(tmp_path / "r" / "checkpoint.pt")["reward_critic"]
+    path = grf_model_path("c1")
+    assert record["models"] == [str(path)] and record["output"] == "peak" and record["imu_floor"] is False  # its head
+    assert record["sha256"] == [hashlib.sha256(path.read_bytes()).hexdigest()]
+    capsys.readouterr()
+    assert main([*base, "--max-iterations", "2", "--resume", "--grf-predictor", "c1_imu", "--grf-imu-floor"]) == 0
+    assert "another GRF critic" in capsys.readouterr().err
+    record = read_checkpoint(tmp_path / "r" / "checkpoint.pt")["reward_critic"]
+    assert record["models"] == [str(grf_model_path("c1_imu"))] and record["imu_floor"] is True
+
+
 def test_grf_compile_default_follows_the_device():
     """train's --grf-compile: as given, else on for CUDA envs (faster there, measured) and off on the CPU."""
     import argparse

@@ -78,7 +78,10 @@ def _grf_provider(args, device: str):
     """The frozen critic of the impact term: one predictor, or several as one pessimistic critic (their mean +
     ``--grf-kappa`` x their std, ``grf.predictor.pessimistic_provider``), floored at the IMU's momentum balance with
     ``--grf-imu-floor`` (``grf.predictor.momentum_floor_provider``; a peak critic: each foot at least its floored step
-    mean, ``grf.predictor.peak_floor_provider``)."""
+    mean, ``grf.predictor.peak_floor_provider``). Returns (critic, its record for the run's checkpoints: the models'
+    paths and SHA-256, the head, the floor and kappa)."""
+    import hashlib
+
     from ..grf.predictor import GRFPredictor, momentum_floor_provider, peak_floor_provider, pessimistic_provider
     from ..grf.train import load_checkpoint as load_grf_checkpoint
     from ..models import grf_model_path
@@ -107,7 +110,11 @@ def _grf_provider(args, device: str):
             critic = peak_floor_provider(critic, head("mean"))
             how += ", each foot at least its step mean floored at the IMU's momentum balance"
     print(f"impact term fed by {how} ({output} force)", file=sys.stderr)  # stdout: --dry-run JSON
-    return critic
+    paths = [grf_model_path(name) for name in names]
+    record = {"models": [str(p) for p in paths], "sha256": [hashlib.sha256(p.read_bytes()).hexdigest() for p in paths],
+              "output": output, "imu_floor": bool(getattr(args, "grf_imu_floor", False)),
+              "kappa": args.grf_kappa if len(names) > 1 else None}  # fmt: skip
+    return critic, record
 
 
 def _train_in(args, run_dir: Path) -> int:
@@ -152,9 +159,9 @@ def _train_in(args, run_dir: Path) -> int:
     if args.preset in NEEDS_GRF_PREDICTOR and not args.grf_predictor:
         raise ValueError(f"--preset {args.preset}: its impact term is fed by a frozen GRF predictor; pass "
                          "--grf-predictor (c1, c1_imu or a checkpoint), or use g1-quiet-oracle for the ground truth")
-    grf_provider = None
+    grf_provider = critic_record = None
     if args.grf_predictor:
-        grf_provider = _grf_provider(args, cfg.env.device)
+        grf_provider, critic_record = _grf_provider(args, cfg.env.device)
     if args.dry_run:
         from .distributed import rank_info
 
@@ -175,6 +182,11 @@ def _train_in(args, run_dir: Path) -> int:
     if args.init and trainer.iteration == 0:
         trainer.init_from(args.init, optimizer=args.init_optimizer)
         print(f"warm start from {args.init} (its iteration {trainer.init_source['iteration']})")
+    previous = trainer.reward_critic
+    if previous and critic_record and previous.get("sha256") != critic_record["sha256"]:
+        print(f"note: resuming with another GRF critic than the run's ({previous['models']} -> "
+              f"{critic_record['models']}); the checkpoints record the new one", file=sys.stderr)  # fmt: skip
+    trainer.reward_critic = critic_record
     print(f"training {cfg.task}: {cfg.env.num_envs} worlds on {cfg.env.device}, up to iteration {cfg.max_iterations}")
     bar = _progress_bar(trainer, args)
     try:

@@ -126,6 +126,7 @@ class Trainer:
         self.tracking_window: list[float] = []  # the last iterations' rollout-mean tracking (gate_tracking)
         self._started = False
         self.on_iteration = None  # callable(row, end_iteration) after each iteration (a progress bar) instead of prints
+        self.reward_critic: dict | None = None  # the frozen GRF critic feeding the impact term (models, SHA-256, head)
 
     # ------------------------------------------------------------------------------------------------ checkpoints
     def save(self, path: str | Path | None = None, *, light: bool = False) -> Path:
@@ -139,6 +140,7 @@ class Trainer:
             "env_state": self.env.state_dict(), "rng": _rng_state(), "git": git_revision(), "history": self.history,
             "obs_dims": {k: int(v.shape[-1]) for k, v in self.env.get_observations().items()},
             "init_source": getattr(self, "init_source", None), "tracking_window": list(self.tracking_window),
+            "reward_critic": self.reward_critic,
         }  # fmt: skip
         if light:
             del ckpt["env_state"]
@@ -167,6 +169,7 @@ class Trainer:
         self.tracking_window = [float(v) for v in ckpt.get("tracking_window", [])]
         if ckpt.get("init_source"):
             self.init_source = ckpt["init_source"]
+        self.reward_critic = ckpt.get("reward_critic")
         _set_rng_state(ckpt["rng"])
         self._started = exact  # the same worlds continue: no random episode-length init
 
