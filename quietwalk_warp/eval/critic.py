@@ -85,7 +85,6 @@ class CriticPhaseObserver:
         return table
 
 
-
 def onset_table(pred: np.ndarray, true: np.ndarray, phase: np.ndarray, onset: np.ndarray) -> dict:
     """{substep: {"n", "true_n", "pred_n", "bias_n"}} over the touchdown foot-steps (phase 1), by the substep of the
     step their contact begins in (arrays of one shape; ``onset`` -1 where unknown): whether the critic reads a

@@ -87,7 +87,8 @@ def _grf_provider(args, device: str):
     from ..models import grf_model_path
 
     names = list(args.grf_predictor)
-    models = [load_grf_checkpoint(grf_model_path(name), device)[0] for name in names]
+    paths = [grf_model_path(name) for name in names]
+    models = [load_grf_checkpoint(path, device)[0] for path in paths]
     # the oracle penalises the 500 Hz peak (grf_max): a model with the landing-peak head feeds its peak, so that
     # D2 and D2-oracle differ in force sensing only; a step-mean model feeds the step mean (the paper's)
     outputs = {args.grf_output if args.grf_output != "auto" else ("peak" if m.config.peak_head else "mean")
@@ -110,7 +111,6 @@ def _grf_provider(args, device: str):
             critic = peak_floor_provider(critic, head("mean"))
             how += ", each foot at least its step mean floored at the IMU's momentum balance"
     print(f"impact term fed by {how} ({output} force)", file=sys.stderr)  # stdout: --dry-run JSON
-    paths = [grf_model_path(name) for name in names]
     record = {"models": [str(p) for p in paths], "sha256": [hashlib.sha256(p.read_bytes()).hexdigest() for p in paths],
               "output": output, "imu_floor": bool(getattr(args, "grf_imu_floor", False)),
               "kappa": args.grf_kappa if len(names) > 1 else None}  # fmt: skip
