@@ -195,6 +195,12 @@ class G1Env(EnvViews, EpisodeLog, VecEnv):
         with self._warp_scope():
             self.sim.update_frames()
 
+    @property
+    def grf_overshoot(self) -> torch.Tensor:
+        """(N, 2) [N] each foot's within-step peak above its step mean (``grf_max - grf_mean``, >= 0): the landing
+        transient, the truth an overshoot critic stands for (``grf.predictor.overshoot_provider``)."""
+        return (self.grf_max - self.grf_mean).clamp_min(0.0)
+
     def impact_forces(self) -> torch.Tensor:
         """Per-foot vertical forces [N] (N, 2) the impact term penalises: the plugged-in GRF predictor's, else the
         ground-truth max over the control step's substeps."""

@@ -375,6 +375,54 @@ def test_peak_floor_keeps_each_foot_at_least_its_floored_step_mean():
         peak_floor_provider(with_estimates(lambda e: mean, "grf_mean"), with_estimates(lambda e: mean, "grf_mean"))
 
 
+def test_overshoot_critic_reads_the_peak_above_the_floored_step_mean():
+    from types import SimpleNamespace
+
+    import numpy as np
+
+    from quietwalk_warp.grf.predictor import overshoot_provider, with_estimates
+
+    env = SimpleNamespace(sim=SimpleNamespace(world_mass=np.array([30.0, 30.0])),
+                          imu_acc=torch.tensor([[0.0, 0.0, 9.81]] * 2),
+                          projected_gravity=torch.tensor([[0.0, 0.0, -1.0]] * 2),
+                          grf_max=torch.full((2, 2), float("nan")), grf_mean=torch.full((2, 2), float("nan")))
+    total = 30.0 * 9.81
+    # world 0: loaded single stance, peak ~ mean on the left, the right in the air; world 1: a landing spike on the
+    # left (its step mean under-reads the body weight: floored), the right's peak below its mean reads 0
+    peak = torch.tensor([[300.0, 0.0], [500.0, 50.0]])
+    mean = torch.tensor([[295.0, 0.0], [60.0, 80.0]])  # world 0 carries its weight: unfloored
+    critic = overshoot_provider(with_estimates(lambda e: peak, "grf_max"), with_estimates(lambda e: mean, "grf_mean"))
+    assert critic.estimates == "grf_overshoot"
+    out = critic(env)
+    floored = torch.tensor([61.0, 81.0]) / 142.0 * total  # world 1's mean scaled to the IMU total, its split kept
+    torch.testing.assert_close(out[0], torch.tensor([5.0, 0.0]))
+    torch.testing.assert_close(out[1], (peak[1] - floored).clamp_min(0.0))
+    assert float(out[1, 1]) == 0.0 and (out >= 0).all()
+    raw = overshoot_provider(lambda e: peak, lambda e: mean, imu_floor=False)(env)  # no floor: peak - mean
+    torch.testing.assert_close(raw, (peak - mean).clamp_min(0.0))
+    with pytest.raises(ValueError, match="expected 'grf_max'"):
+        overshoot_provider(with_estimates(lambda e: mean, "grf_mean"), with_estimates(lambda e: mean, "grf_mean"))
+    with pytest.raises(ValueError, match="expected 'grf_mean'"):
+        overshoot_provider(with_estimates(lambda e: peak, "grf_max"), with_estimates(lambda e: peak, "grf_max"))
+
+
+def test_the_env_logs_an_overshoot_critic_against_the_true_overshoot():
+    from quietwalk_warp.envs.config import g1_stand
+    from quietwalk_warp.envs.g1 import G1Env
+    from quietwalk_warp.grf.predictor import with_estimates
+
+    forces = torch.tensor([[30.0, 0.0], [0.0, 200.0]])
+    env = G1Env(g1_stand(num_envs=2, device="cpu"), grf_provider=with_estimates(lambda e: forces, "grf_overshoot"))
+    env.impact_alpha.fill_(1e-5)
+    env.step(torch.zeros(2, 29))
+    env.grf_max.copy_(torch.tensor([[400.0, 0.0], [100.0, 500.0]]))
+    env.grf_mean.copy_(torch.tensor([[350.0, 0.0], [120.0, 200.0]]))  # a mean above its peak reads 0, not < 0
+    torch.testing.assert_close(env.grf_overshoot, torch.tensor([[50.0, 0.0], [0.0, 300.0]]))
+    torch.testing.assert_close(env.impact_reward(), -1e-5 * (forces**2).sum(1))
+    env._log_contacts()
+    assert float(env._log["Metrics/impact_f2_true_like"]) == pytest.approx((50.0**2 + 300.0**2) / 2)
+
+
 def test_train_takes_several_predictors_as_one_critic(tmp_path, capsys):
     from quietwalk_warp.cli import main
 
@@ -392,6 +440,12 @@ def test_train_takes_several_predictors_as_one_critic(tmp_path, capsys):
     assert main([*base, "--grf-predictor", "c1_imu", "--grf-imu-floor"]) == 0
     assert "at least its step mean floored at the IMU's momentum balance (peak force)" in capsys.readouterr().err
     assert main([*base, "--grf-predictor", "c1_tau", "--grf-output", "mean", "--grf-imu-floor"]) == 0
+    capsys.readouterr()
+    # the landing transient alone: the peak head above the (floored) step mean; a model without the head cannot
+    assert main([*base, "--grf-predictor", "c1_imu", "--grf-output", "overshoot", "--grf-imu-floor"]) == 0
+    assert "its peak above its step mean floored at the IMU's momentum balance (overshoot force)" in capsys.readouterr().err
+    assert main([*base, "--grf-predictor", "c1_tau", "--grf-output", "overshoot"]) == 2
+    assert "c1_tau has none" in capsys.readouterr().err
 
 
 def test_the_contact_velocity_weight_scales_its_stages_alone(tmp_path, capsys):

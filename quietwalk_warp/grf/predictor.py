@@ -199,9 +199,9 @@ class GRFPredictor:
         return with_estimates(provide, estimates)
 
 
-PROVIDER_TRUTHS = ("grf_mean", "grf_max")
+PROVIDER_TRUTHS = ("grf_mean", "grf_max", "grf_overshoot")
 """The env's true forces a GRF provider can stand for (``G1Env.grf_mean``: the step mean; ``grf_max``: the peak over
-the step's substeps), named on the provider as ``provider.estimates``."""
+the step's substeps; ``grf_overshoot``: the peak above the mean), named on the provider as ``provider.estimates``."""
 
 
 def with_estimates(provider: Callable, estimates: str) -> Callable:
@@ -289,6 +289,31 @@ def peak_floor_provider(peak: Callable, mean: Callable) -> Callable:
         return torch.maximum(peak(env), floored_mean(env))
 
     return with_estimates(provide, "grf_max")
+
+
+def overshoot_provider(peak: Callable, mean: Callable, *, imu_floor: bool = True) -> Callable:
+    """The landing transient alone: each foot's within-step peak above its step mean, ``max(peak - mean, 0)`` (N, 2)
+    [N], from a landing-peak critic (``peak``) and a step-mean critic (``mean``) of the same env; with ``imu_floor``
+    the mean floored at the IMU's momentum balance (``momentum_floor_provider``) and the peak at least that mean
+    (``peak_floor_provider``), so the overshoot is ``peak_floor - floored_mean``. Stands for ``G1Env.grf_overshoot``.
+
+    Why: r_impact = -alpha f^2 on a step force (mean or peak) is mostly a stance-load term (a single stance carries the
+    body weight every step: ~370 N peak, ~165 N mean); its avoidable part is the landing's rise above that load, and
+    pricing the load too taxes weight bearing itself (the heavier alphas of ``docs/results/d2_round6_2026-12-22.md``
+    lost tracking). The overshoot reads ~0 in loaded stance and the collision's spike at a touchdown: a landing-only
+    term that needs no contact detector (no ground-truth contact gates it). A variant of the paper's, reported as one.
+    """
+    got = getattr(peak, "estimates", "grf_max")
+    if got != "grf_max":
+        raise ValueError(f"overshoot: the peak critic estimates {got!r}, expected 'grf_max'")
+    if getattr(mean, "estimates", "grf_mean") != "grf_mean":
+        raise ValueError(f"overshoot: the mean critic estimates {mean.estimates!r}, expected 'grf_mean'")
+    base = momentum_floor_provider(mean) if imu_floor else mean
+
+    def provide(env) -> torch.Tensor:
+        return (peak(env) - base(env)).clamp_min(0.0)  # = max(peak, floored mean) - floored mean
+
+    return with_estimates(provide, "grf_overshoot")
 
 
 def imu_total_force(imu_acc: torch.Tensor, gravity_dir: torch.Tensor, mass_kg: float) -> torch.Tensor:

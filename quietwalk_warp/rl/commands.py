@@ -78,11 +78,13 @@ def _grf_provider(args, device: str):
     """The frozen critic of the impact term: one predictor, or several as one pessimistic critic (their mean +
     ``--grf-kappa`` x their std, ``grf.predictor.pessimistic_provider``), floored at the IMU's momentum balance with
     ``--grf-imu-floor`` (``grf.predictor.momentum_floor_provider``; a peak critic: each foot at least its floored step
-    mean, ``grf.predictor.peak_floor_provider``). Returns (critic, its record for the run's checkpoints: the models'
+    mean, ``grf.predictor.peak_floor_provider``); ``--grf-output overshoot``: the peak above the step mean
+    (``grf.predictor.overshoot_provider``). Returns (critic, its record for the run's checkpoints: the models'
     paths and SHA-256, the head, the floor and kappa)."""
     import hashlib
 
-    from ..grf.predictor import GRFPredictor, momentum_floor_provider, peak_floor_provider, pessimistic_provider
+    from ..grf.predictor import (GRFPredictor, momentum_floor_provider, overshoot_provider, peak_floor_provider,
+                                 pessimistic_provider)
     from ..grf.train import load_checkpoint as load_grf_checkpoint
     from ..models import grf_model_path
 
@@ -91,6 +93,10 @@ def _grf_provider(args, device: str):
     models = [load_grf_checkpoint(path, device)[0] for path in paths]
     # the oracle penalises the 500 Hz peak (grf_max): a model with the landing-peak head feeds its peak, so that
     # D2 and D2-oracle differ in force sensing only; a step-mean model feeds the step mean (the paper's)
+    if args.grf_output in ("peak", "overshoot") and not all(m.config.peak_head for m in models):
+        raise ValueError(f"--grf-output {args.grf_output}: needs models with the landing-peak head "
+                         "(peak_head); "
+                         f"{' '.join(n for n, m in zip(names, models) if not m.config.peak_head)} has none")
     outputs = {args.grf_output if args.grf_output != "auto" else ("peak" if m.config.peak_head else "mean")
                for m in models}  # fmt: skip
     if len(outputs) > 1:
@@ -102,17 +108,21 @@ def _grf_provider(args, device: str):
         return providers[0] if len(providers) == 1 else pessimistic_provider(providers, args.grf_kappa)
 
     how = f"{names[0]}" if len(names) == 1 else f"{' + '.join(names)} (mean + {args.grf_kappa:g} std)"
-    critic = head(output)
-    if getattr(args, "grf_imu_floor", False):
-        if output == "mean":
-            critic = momentum_floor_provider(critic)
-            how += ", floored at the IMU's momentum balance"
-        else:  # the peak head, never below the same models' floored step mean (a foot's max >= its mean)
-            critic = peak_floor_provider(critic, head("mean"))
-            how += ", each foot at least its step mean floored at the IMU's momentum balance"
+    floor = bool(getattr(args, "grf_imu_floor", False))
+    if output == "overshoot":  # the landing transient alone: the peak head above the step mean
+        critic = overshoot_provider(head("peak"), head("mean"), imu_floor=floor)
+        how += ", its peak above its step mean" + (" floored at the IMU's momentum balance" if floor else "")
+    elif floor and output == "mean":
+        critic = momentum_floor_provider(head("mean"))
+        how += ", floored at the IMU's momentum balance"
+    elif floor:  # the peak head, never below the same models' floored step mean (a foot's max >= its mean)
+        critic = peak_floor_provider(head("peak"), head("mean"))
+        how += ", each foot at least its step mean floored at the IMU's momentum balance"
+    else:
+        critic = head(output)
     print(f"impact term fed by {how} ({output} force)", file=sys.stderr)  # stdout: --dry-run JSON
     record = {"models": [str(p) for p in paths], "sha256": [hashlib.sha256(p.read_bytes()).hexdigest() for p in paths],
-              "output": output, "imu_floor": bool(getattr(args, "grf_imu_floor", False)),
+              "output": output, "imu_floor": floor,
               "kappa": args.grf_kappa if len(names) > 1 else None}  # fmt: skip
     return critic, record
 
@@ -263,10 +273,11 @@ def register(sub) -> None:
                    "(c1, c1_tau, c1_imu); several: one pessimistic critic, their mean + --grf-kappa x their std")
     p.add_argument("--grf-kappa", type=float, default=1.0,
                    help="weight of the members' std in a critic of several --grf-predictor models (default 1)")
-    p.add_argument("--grf-output", choices=("auto", "mean", "peak"), default="auto",
+    p.add_argument("--grf-output", choices=("auto", "mean", "peak", "overshoot"), default="auto",
                    help="the predictor's force the impact term penalises: its landing-peak head's within-step peak "
-                   "(what g1-quiet-oracle penalises, from the true 500 Hz force) or the step mean (the paper's); "
-                   "auto: peak where the model has the head")
+                   "(what g1-quiet-oracle penalises, from the true 500 Hz force), the step mean (the paper's), or "
+                   "overshoot: the peak above the step mean, the landing transient without the stance load (a "
+                   "variant); auto: peak where the model has the head")
     p.add_argument("--grf-imu-floor", action="store_true",
                    help="raise the critic's step-mean forces, where they sum to less, to the robot's mass x the pelvis "
                    "accelerometer's vertical specific force (the floating base's momentum balance; the critic's "
