@@ -88,6 +88,21 @@ def test_collect_writes_a_valid_dataset(tmp_path):
     np.testing.assert_allclose(s.arrays["qdd"][1:], np.diff(s.arrays["qd"], axis=0) * 50.0, rtol=1e-4, atol=1e-3)
 
 
+def test_collect_with_exploration_noise_records_it_and_perturbs_the_actions(tmp_path, capsys):
+    from quietwalk_warp.grf.data import load_dataset
+
+    base = ["--num-envs", "1", "--seconds", "0.6", "--modes", "sway", "--test-worlds", "1"]
+    assert main(["collect", str(tmp_path / "a.h5"), *base]) == 0
+    assert main(["collect", str(tmp_path / "b.h5"), *base, "--action-std", "0.3"]) == 0
+    clean, noisy = load_dataset(tmp_path / "a.h5"), load_dataset(tmp_path / "b.h5")
+    assert noisy.meta["action_std"] == 0.3 and clean.meta["action_std"] == 0.0
+    assert noisy.sessions[0].meta["action_std"] == 0.3
+    q0, q1 = clean.sessions[0].arrays["q"], noisy.sessions[0].arrays["q"]
+    assert np.abs(q1 - q0).max() > 1e-2  # the same seed and start: only the actions differ
+    assert main(["collect", str(tmp_path / "c.h5"), *base, "--action-std", "-1"]) == 2
+    assert "action_std" in capsys.readouterr().err and not (tmp_path / "c.h5").exists()
+
+
 def test_g1_mjcf_flag(capsys, monkeypatch, g1_mjcf):
     monkeypatch.setenv("QUIETWALK_G1_MJCF", "")  # restored (unset) after the test; "" means the default model
     assert main(["--g1-mjcf", "/nonexistent/g1.xml", "demo"]) == 2

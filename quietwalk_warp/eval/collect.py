@@ -13,8 +13,10 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 import time
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 import torch
@@ -48,11 +50,15 @@ class FieldRecorder:
 def collect(out: str | Path, *, policy: str | None = None, modes=None,
             num_envs: int = 8, seconds: float = 20.0, device: str = "cpu", seed: int = 0, footwear=("barefoot",),
             surface=("flat",), test_footwear=None, test_surface=None, test_modes_seed_offset: int = 1000,
-            test_sessions_per_mode: int = 1, verbose: bool = True) -> Path:  # fmt: skip
+            test_sessions_per_mode: int = 1, action_std: float = 0.0, verbose: bool = True) -> Path:  # fmt: skip
     """Record ``num_envs`` worlds x ``seconds`` per motion mode into ``out`` (.h5), plus held-out test sessions
     (other seeds) per mode. Training worlds cycle ``footwear`` and ``surface`` in lockstep (world i gets
     footwear[i % F] and surface[i % S]); the test sessions use ``test_footwear`` x ``test_surface`` (default: the
-    training lists), so a pairing never seen in training can be held out. Returns the path."""
+    training lists), so a pairing never seen in training can be held out. ``action_std`` > 0 adds Gaussian noise of
+    that std to every action (``exploring``): the rollouts a PPO iteration prices, where a critic trained on the
+    policy's mean actions alone over-reads (``docs/results/d2_round7_2026-12-24.md``). Returns the path."""
+    if not (math.isfinite(action_std) and action_std >= 0):
+        raise ValueError(f"action_std: expected a finite value >= 0, got {action_std}")
     from ..envs.config import g1_flat
     from ..envs.g1 import G1Env
     from ..grf.data import DatasetWriter
@@ -80,7 +86,8 @@ def collect(out: str | Path, *, policy: str | None = None, modes=None,
     meta = {"source": "simulation", "controller": controller, "insole": insole.to_dict(),
             "motion_modes": list(known), "simulator": "quietwalk_warp G1Env (Newton SolverMuJoCo)",
             "grf_label": "mean vertical force over the 10 physics substeps of each 50 Hz step",
-            "grf_max": "max of the vertical force over the same substeps (the landing peak)"}  # fmt: skip
+            "grf_max": "max of the vertical force over the same substeps (the landing peak)",
+            "action_std": float(action_std)}  # fmt: skip
     writer = DatasetWriter(out, meta)
     t0 = time.perf_counter()
     try:
@@ -100,6 +107,8 @@ def collect(out: str | Path, *, policy: str | None = None, modes=None,
                 cmd = _mode_commands(mode, worlds, np.random.default_rng(n_sessions_seed + 31 * mi))
                 env.commands.copy_(torch.as_tensor(cmd, device=env.device))
                 ctrl = act if act is not None else SwayController(worlds, n_sessions_seed + mi, env.device, mode)
+                if action_std > 0:
+                    ctrl = exploring(ctrl, action_std, n_sessions_seed + 53 * mi, env.device)
                 fields = FieldRecorder()
                 rollout(env, ctrl, int(round(seconds / env.dt)), [fields])
                 rows = fields.rows()
@@ -109,6 +118,7 @@ def collect(out: str | Path, *, policy: str | None = None, modes=None,
                     writer.add_session(segment, {
                         "motion_mode": mode, "split": split, "footwear": env.footwear[w], "surface": env.surface[w],
                         "controller": controller, "world": int(w), "command": cmd[w].tolist(),
+                        "action_std": float(action_std),
                     })  # fmt: skip
                 if verbose:
                     took = time.perf_counter() - t0
@@ -120,11 +130,24 @@ def collect(out: str | Path, *, policy: str | None = None, modes=None,
     return path
 
 
+def exploring(policy: Callable[[torch.Tensor], torch.Tensor], std: float, seed: int,
+              device) -> Callable[[torch.Tensor], torch.Tensor]:
+    """``policy`` (obs -> actions (N, 29)) with PPO's exploration: independent Gaussian noise of ``std`` on every
+    action entry (rsl-rl's GaussianDistribution samples the same way), from a generator seeded with ``seed``."""
+    gen = torch.Generator(device=device).manual_seed(int(seed))
+
+    def act(obs: torch.Tensor) -> torch.Tensor:
+        a = policy(obs)
+        return a + std * torch.randn(a.shape, generator=gen, device=a.device, dtype=a.dtype)
+
+    return act
+
+
 def main(args) -> int:
     path = collect(args.out, policy=args.policy, modes=args.modes, num_envs=args.num_envs, seconds=args.seconds,
                    device=args.device, seed=args.seed, footwear=tuple(args.footwear), surface=tuple(args.surface),
                    test_footwear=args.test_footwear, test_surface=args.test_surface,
-                   test_sessions_per_mode=args.test_worlds)  # fmt: skip
+                   test_sessions_per_mode=args.test_worlds, action_std=args.action_std)  # fmt: skip
     from ..grf.data import load_dataset
 
     ds = load_dataset(path)
@@ -148,4 +171,7 @@ def register(sub) -> None:
     p.add_argument("--test-footwear", nargs="+", default=None, help="held-out sessions' footwear (default: as train)")
     p.add_argument("--test-surface", nargs="+", default=None, help="held-out sessions' surfaces (default: as train)")
     p.add_argument("--test-worlds", type=int, default=2, help="held-out worlds per mode")
+    p.add_argument("--action-std", type=float, default=0.0,
+                   help="Gaussian noise of this std on every action (PPO's exploration, e.g. 0.45 as D2 starts): data "
+                   "from the rollouts a training iteration prices (default 0: the policy's mean actions)")
     p.set_defaults(func=main)
