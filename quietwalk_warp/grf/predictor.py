@@ -302,6 +302,8 @@ def overshoot_provider(peak: Callable, mean: Callable, *, imu_floor: bool = True
     pricing the load too taxes weight bearing itself (the heavier alphas of ``docs/results/d2_round6_2026-12-22.md``
     lost tracking). The overshoot reads ~0 in loaded stance and the collision's spike at a touchdown: a landing-only
     term that needs no contact detector (no ground-truth contact gates it). A variant of the paper's, reported as one.
+    Measured (``docs/results/d2_round7_2026-12-24.md``): exploited at once, as a difference of two heads invites (the
+    predicted overshoot fell to 0.34x the truth while the true one rose 32 %, and tracking halved at alpha 3e-5).
     """
     got = getattr(peak, "estimates", "grf_max")
     if got != "grf_max":
