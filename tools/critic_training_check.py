@@ -39,13 +39,14 @@ def buckets(env: G1Env, since_reset: torch.Tensor, truth: torch.Tensor) -> dict[
              "single stance" if bool(contact[i].any()) else "flight" for i in range(n)]  # fmt: skip
     dr = env.domain_rand
     latency_ms = dr.action_latency.float() * env.cfg.sim_dt * 1e3 if dr.enabled else torch.zeros(n)
+    added_mass = dr.added_mass.tolist()
     return {
         "steps since reset": ["0-4" if s < 5 else "5-49" if s < 50 else ">=50" for s in since_reset.tolist()],
         "footwear": list(env.footwear),
         "surface": list(env.surface),
         "phase": phase,
         "command speed [m/s]": ["<0.3" if v < 0.3 else "0.3-0.9" if v < 0.9 else ">=0.9" for v in speed.tolist()],
-        "added mass [kg]": ["<0" if m < 0 else "0-2.5" if m < 2.5 else ">=2.5" for m in dr.added_mass.tolist()],
+        "added mass [kg]": ["<0" if m < 0 else "0-2.5" if m < 2.5 else ">=2.5" for m in added_mass],
         "action latency [ms]": ["<10" if t < 10 else "10-25" if t < 25 else ">=25" for t in latency_ms.tolist()],
     }
 
@@ -60,19 +61,20 @@ def main() -> None:
     ap.add_argument("--num-envs", type=int, default=32)
     ap.add_argument("--seconds", type=float, default=12.0)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--device", default="cpu")
     ap.add_argument("--action-std", type=float, default=0.0,
                     help="Gaussian noise on the policy's actions, as PPO samples them in training (its action_std)")
     ap.add_argument("--json", default=None)
     args = ap.parse_args()
     torch.manual_seed(args.seed)
     cfg = load_policy(args.config_from).env_config()  # a copy of the run's env config
-    cfg.num_envs, cfg.device, cfg.seed = args.num_envs, "cpu", args.seed
+    cfg.num_envs, cfg.device, cfg.seed = args.num_envs, args.device, args.seed
     cfg.rewards.impact_alpha = max(cfg.rewards.impact_alpha, 1e-12)  # the term runs (its value is not used here)
     critic, record = _grf_provider(SimpleNamespace(grf_predictor=args.grf_predictor, grf_output=args.grf_output,
                                                    grf_imu_floor=args.grf_imu_floor, grf_kappa=1.0, grf_compile=False),
-                                   "cpu")  # fmt: skip
+                                   args.device)  # fmt: skip
     env = G1Env(cfg, grf_provider=critic)
-    policy = load_policy(args.policy)
+    policy = load_policy(args.policy, args.device)
     obs, _ = env.reset()
     sums: dict[tuple[str, str], list[float]] = defaultdict(lambda: [0.0, 0.0, 0.0])  # predicted f^2, true f^2, steps
     steps = int(round(args.seconds / env.dt))

@@ -38,6 +38,7 @@
 #   bash tools/gpu_session.sh dr               # DR + gait clock CUDA tests; the env with DR on vs off vs raw Newton
 #   bash tools/gpu_session.sh sweep            # raw vs env at 4,096 worlds under several solver settings
 #   bash tools/gpu_session.sh grf SECONDS      # GRF PINN training piece on the GPU (datasets staged in /tmp/data)
+#   bash tools/gpu_session.sh explore SECONDS  # D2's critic refreshed on exploration rollouts (collect --action-std) and checked
 #   bash tools/gpu_session.sh grfab SECONDS    # the C1-C5 ablation (five processes) + a warm-started long run, at once
 #   bash tools/gpu_session.sh table1 SECONDS   # Table I with seeds: collect grf_walk_v7 on the device, C1-C5 x 3 seeds
 #   bash tools/gpu_session.sh cache            # the Warp kernel cache (ours included) -> $OUT, for the next prepare.sh
@@ -169,6 +170,45 @@ case "$mode" in
       --out "/tmp/qw/$name" --epochs ${GRF_EPOCHS:-200} --batch-size 1024 --steps-per-epoch 100 --lr-decay-epochs ${GRF_DECAY:-50} \
       --config "${GRF_CONFIG:-/tmp/data/mass_prior.json}" --device cuda:0 2>&1 | grep -v "^Module" | tail -30
     mkdir -p "$OUT/$name" && cp /tmp/qw/$name/*.json /tmp/qw/$name/best.pt /tmp/qw/$name/last.pt "$OUT/$name/" 2>/dev/null
+    ;;
+  explore)
+    # D2's critic on the rollouts PPO prices (docs/results/d2_round7_2026-12-24.md), in one call: GRF data of D1, D2
+    # and the contact-velocity control at action std 0 and EXPLORE_STD (default 0.45), all footwear x floors, six
+    # collects at once; c1_imu refreshed on them (warm start, its own model + loss); the refreshed critic then checked
+    # in a D2 run's env at both stds (tools/critic_training_check.py) and on the files' held-out sessions.
+    # -> $OUT/critic_explore.tar (best.pt, config.json, history.json, the checks and evaluations, the collect logs)
+    secs=${2:-560}; std=${EXPLORE_STD:-0.45}; start=$SECONDS
+    mkdir -p /tmp/data /tmp/qw/explore
+    F="--footwear barefoot skate_shoe sneaker high_heel --surface concrete wood carpet yoga_mat --num-envs ${EXPLORE_NENV:-32} --seconds ${EXPLORE_SECONDS:-8} --test-worlds 4 --device cuda:0"
+    i=0; cpids=()
+    for pol in d1:checkpoints/g1-flat/checkpoint.pt d2:checkpoints/g1-quiet/checkpoint.pt cv:checkpoints/d2_round6/cv_w20.pt; do
+      for s in 0 "$std"; do
+        i=$((i+1)); f="/tmp/data/grf_explore_${pol%%:*}_std$s.h5"
+        [ -f "$f" ] || OMP_NUM_THREADS=2 timeout 240 python -m quietwalk_warp.cli collect "$f" --policy "${pol#*:}" $F \
+          --seed $((980 + i)) --action-std "$s" > "/tmp/qw/explore/collect_${pol%%:*}_$s.log" 2>&1 & cpids+=($!)
+      done
+    done
+    wait "${cpids[@]}"; echo "collected in $((SECONDS - start)) s: $(ls /tmp/data/grf_explore_*.h5 | wc -l) files"
+    python - > /tmp/data/c1_imu_config.json <<'PY'
+import json
+from quietwalk_warp.grf.train import load_checkpoint
+from quietwalk_warp.models import grf_model_path
+cfg = load_checkpoint(grf_model_path("c1_imu"), "cpu")[1]["config"]
+print(json.dumps({"model": cfg["model"], "loss": cfg["loss"]}))
+PY
+    left=$((secs - (SECONDS - start) - 330))  # what the two checks (~2 min each, env build included) and the evaluation leave
+    timeout "$left" python -m quietwalk_warp.cli train-grf /tmp/data/grf_explore_*.h5 --init c1_imu \
+      --config /tmp/data/c1_imu_config.json --epochs ${EXPLORE_EPOCHS:-40} --batch-size 1024 --steps-per-epoch 100 \
+      --lr 5e-4 --lr-decay-epochs ${EXPLORE_EPOCHS:-40} --device cuda:0 --no-tensorboard --out /tmp/qw/critic_explore 2>&1 | tail -12
+    c=/tmp/qw/critic_explore
+    for s in 0 "$std"; do
+      timeout 140 python tools/critic_training_check.py checkpoints/g1-flat/checkpoint.pt --config-from checkpoints/g1-quiet/checkpoint.pt \
+        --grf-predictor "$c/best.pt" --grf-output peak --grf-imu-floor --num-envs 64 --seconds 4 --device cuda:0 \
+        --action-std "$s" --json "$c/training_check_std$s.json" 2>&1 | grep -A1 "^all"
+    done
+    timeout 45 python -m quietwalk_warp.cli eval-grf "$c/best.pt" /tmp/data/grf_explore_*.h5 --split test --target grf \
+      --breakdown file --no-per-mode --json "$c/eval_test.json" 2>&1 | tail -12
+    cp /tmp/qw/explore/*.log "$c/" && tar cf "$OUT/critic_explore.tar" -C /tmp/qw critic_explore
     ;;
   grfab)
     # the Table I ablation of GRF_CONFIG (C1..C5, one process each, same seed and data) and, beside it, GRF_LONG
