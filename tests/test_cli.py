@@ -4,6 +4,7 @@ import json
 
 import numpy as np
 import pytest
+import torch
 
 from quietwalk_warp.cli import build_parser, main
 
@@ -88,17 +89,25 @@ def test_collect_writes_a_valid_dataset(tmp_path):
     np.testing.assert_allclose(s.arrays["qdd"][1:], np.diff(s.arrays["qd"], axis=0) * 50.0, rtol=1e-4, atol=1e-3)
 
 
-def test_collect_with_exploration_noise_records_it_and_perturbs_the_actions(tmp_path, capsys):
+def test_exploring_adds_seeded_gaussian_noise_to_the_actions():
+    from quietwalk_warp.eval.collect import exploring
+
+    mean = torch.full((4000, 29), 0.5)
+    noisy = exploring(lambda obs: mean, 0.3, seed=7, device="cpu")
+    a, b = noisy(None), noisy(None)
+    assert a.shape == mean.shape and not torch.equal(a, b)  # fresh noise every step
+    assert float((a - mean).mean()) == pytest.approx(0.0, abs=0.01)
+    assert float((a - mean).std()) == pytest.approx(0.3, rel=0.02)
+    torch.testing.assert_close(exploring(lambda obs: mean, 0.3, seed=7, device="cpu")(None), a)  # the seed repeats it
+
+
+def test_collect_with_exploration_noise_records_it(tmp_path, capsys):
     from quietwalk_warp.grf.data import load_dataset
 
     base = ["--num-envs", "1", "--seconds", "0.6", "--modes", "sway", "--test-worlds", "1"]
-    assert main(["collect", str(tmp_path / "a.h5"), *base]) == 0
     assert main(["collect", str(tmp_path / "b.h5"), *base, "--action-std", "0.3"]) == 0
-    clean, noisy = load_dataset(tmp_path / "a.h5"), load_dataset(tmp_path / "b.h5")
-    assert noisy.meta["action_std"] == 0.3 and clean.meta["action_std"] == 0.0
-    assert noisy.sessions[0].meta["action_std"] == 0.3
-    q0, q1 = clean.sessions[0].arrays["q"], noisy.sessions[0].arrays["q"]
-    assert np.abs(q1 - q0).max() > 1e-2  # the same seed and start: only the actions differ
+    noisy = load_dataset(tmp_path / "b.h5")
+    assert noisy.meta["action_std"] == 0.3 and all(s.meta["action_std"] == 0.3 for s in noisy.sessions)
     assert main(["collect", str(tmp_path / "c.h5"), *base, "--action-std", "-1"]) == 2
     assert "action_std" in capsys.readouterr().err and not (tmp_path / "c.h5").exists()
 
