@@ -178,6 +178,12 @@ def test_critic_exploitation_flags_a_predicted_fall_the_truth_does_not_follow():
     # a critic that over-read at first and the policy found where it reads right: flagged, and told apart
     unread = critic_exploitation(_rows([9e5, 6.3e5], [6e5, 6e5]))
     assert unread["flagged"] and "over-read" in unread["why"] and unread["ratio_late"] == pytest.approx(1.05)
+    assert "exploration noise" not in unread["why"]  # the rows hold no action std
+    rows = _rows([9e5, 6.3e5], [6e5, 6e5])
+    for r, std in zip(rows, (0.5, 0.4)):
+        r["action_std"] = std
+    noisy = critic_exploitation(rows)
+    assert noisy["flagged"] and "action std fell 0.50 -> 0.40" in noisy["why"] and "--action-std" in noisy["why"]
     rising = critic_exploitation(_rows([6e5, 4e5], [6e5, 7e5]))
     assert rising["flagged"] and "rose" in rising["why"] and rising["window"] == 1
     flat = critic_exploitation(_rows([6e5, 5.8e5], [6e5, 6.5e5]))

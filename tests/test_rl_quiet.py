@@ -443,7 +443,8 @@ def test_train_takes_several_predictors_as_one_critic(tmp_path, capsys):
     capsys.readouterr()
     # the landing transient alone: the peak head above the (floored) step mean; a model without the head cannot
     assert main([*base, "--grf-predictor", "c1_imu", "--grf-output", "overshoot", "--grf-imu-floor"]) == 0
-    assert "its peak above its step mean floored at the IMU's momentum balance (overshoot force)" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "its peak above its step mean floored at the IMU's momentum balance (overshoot force)" in err
     assert main([*base, "--grf-predictor", "c1_tau", "--grf-output", "overshoot"]) == 2
     assert "c1_tau has none" in capsys.readouterr().err
 

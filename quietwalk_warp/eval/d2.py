@@ -286,6 +286,12 @@ def critic_exploitation(history: list[dict], *, window: int | None = None, min_d
         if p1 / t1 >= 0.9:  # what kind: the late prediction is not below the truth
             why += (f"; it ends at {p1 / t1:.2f}x the truth (from {p0 / t0:.2f}x): the policy left states the critic "
                     "over-read, not for ones it under-reads")  # fmt: skip
+        has_std = all("action_std" in r for r in early + late)
+        std0, std1 = (avg(early, "action_std"), avg(late, "action_std")) if has_std else (None, None)
+        if p0 / t0 >= 1.5 and std0 is not None and std1 < std0:
+            # a critic fed mean-action rollouts only over-reads PPO's noisy ones (docs/results/d2_round7_2026-12-24.md)
+            why += (f"; the early over-read came while the action std fell {std0:.2f} -> {std1:.2f}: check the critic "
+                    "under exploration noise (tools/critic_training_check.py --action-std)")  # fmt: skip
     elif dp > -min_drop:
         why = f"the predicted impact term fell {-dp:.1%} (< {min_drop:.0%}): nothing to exploit yet"
     else:
