@@ -24,6 +24,8 @@ from types import SimpleNamespace
 import torch
 
 from quietwalk_warp.envs.g1 import G1Env
+from quietwalk_warp.eval.collect import exploring
+from quietwalk_warp.eval.rollout import rollout
 from quietwalk_warp.policies import load_policy
 from quietwalk_warp.rl.commands import _grf_provider
 
@@ -51,6 +53,23 @@ def buckets(env: G1Env, since_reset: torch.Tensor, truth: torch.Tensor) -> dict[
     }
 
 
+class BucketSums:
+    """Rollout observer: per (condition, bucket), the predicted and true f_L^2 + f_R^2 summed and the world-steps."""
+
+    def start(self, env, steps: int) -> None:
+        self.sums: dict[tuple[str, str], list[float]] = defaultdict(lambda: [0.0, 0.0, 0.0])
+
+    def observe(self, env, info) -> None:
+        pred = env._impact_forces_used.square().sum(1)
+        true = env._impact_truth_used.square().sum(1)
+        for cond, names in buckets(env, env.episode_length_buf, env.grf_max).items():
+            for i, name in enumerate(names):
+                s = self.sums[(cond, name)]
+                s[0] += float(pred[i]); s[1] += float(true[i]); s[2] += 1  # noqa: E702
+        s = self.sums[("all", "all")]
+        s[0] += float(pred.sum()); s[1] += float(true.sum()); s[2] += env.num_envs  # noqa: E702
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("policy", help="the policy rolled out (D1 as a D2 run starts from it, or a D2)")
@@ -66,7 +85,6 @@ def main() -> None:
                     help="Gaussian noise on the policy's actions, as PPO samples them in training (its action_std)")
     ap.add_argument("--json", default=None)
     args = ap.parse_args()
-    torch.manual_seed(args.seed)
     cfg = load_policy(args.config_from).env_config()  # a copy of the run's env config
     cfg.num_envs, cfg.device, cfg.seed = args.num_envs, args.device, args.seed
     cfg.rewards.impact_alpha = max(cfg.rewards.impact_alpha, 1e-12)  # the term runs (its value is not used here)
@@ -75,25 +93,12 @@ def main() -> None:
                                    args.device)  # fmt: skip
     env = G1Env(cfg, grf_provider=critic)
     policy = load_policy(args.policy, args.device)
-    obs, _ = env.reset()
-    sums: dict[tuple[str, str], list[float]] = defaultdict(lambda: [0.0, 0.0, 0.0])  # predicted f^2, true f^2, steps
-    steps = int(round(args.seconds / env.dt))
-    with torch.inference_mode():
-        for _ in range(steps):
-            actions = policy(obs["policy"])
-            if args.action_std > 0:  # PPO's exploration: the rollouts a training iteration prices
-                actions = actions + args.action_std * torch.randn_like(actions)
-            obs, _, _, _ = env.step(actions)
-            pred = env._impact_forces_used.square().sum(1)
-            truth_forces = env._impact_truth_used
-            true = truth_forces.square().sum(1)
-            since = env.episode_length_buf.clone()
-            for cond, names in buckets(env, since, env.grf_max).items():
-                for i, name in enumerate(names):
-                    s = sums[(cond, name)]
-                    s[0] += float(pred[i]); s[1] += float(true[i]); s[2] += 1  # noqa: E702
-            s = sums[("all", "all")]
-            s[0] += float(pred.sum()); s[1] += float(true.sum()); s[2] += env.num_envs  # noqa: E702
+    if args.action_std > 0:  # PPO's exploration: the rollouts a training iteration prices
+        policy = exploring(policy, args.action_std, args.seed, env.device)
+    env.reset()
+    sums = BucketSums()
+    rollout(env, policy, int(round(args.seconds / env.dt)), [sums])
+    sums = sums.sums
     total_steps = sums[("all", "all")][2]
     excess = sums[("all", "all")][0] - sums[("all", "all")][1]
     report = {"policy": args.policy, "config_from": args.config_from, "critic": record, "num_envs": args.num_envs,
