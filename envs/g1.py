@@ -198,7 +198,7 @@ class G1Env(EnvViews, EpisodeLog, VecEnv):
     @property
     def grf_overshoot(self) -> torch.Tensor:
         """(N, 2) [N] each foot's within-step peak above its step mean (``grf_max - grf_mean``, >= 0): the landing
-        transient, the truth an overshoot critic stands for (``grf.predictor.overshoot_provider``)."""
+        transient, the truth an overshoot critic stands for (``grf.critic.overshoot_provider``)."""
         return (self.grf_max - self.grf_mean).clamp_min(0.0)
 
     def impact_forces(self) -> torch.Tensor:

@@ -57,6 +57,9 @@ def test_peak_head_tracks_grf_max_better_than_the_mean_head(peak_run):
     predictor = GRFPredictor(model, output="peak")
     torch.testing.assert_close(predictor.predict(batch[:32]), out.peak[:32, 0], rtol=1e-5, atol=1e-4)
     torch.testing.assert_close(GRFPredictor(model).predict(batch[:32]), out.force[:32, 0], rtol=1e-5, atol=1e-4)
+    both = GRFPredictor(model, output="both").predict(batch[:32])  # the two heads of one forward, (mean, peak) last
+    assert both.shape == (32, 2, 2)
+    torch.testing.assert_close(both, torch.stack([out.force, out.peak], -1)[:32, 0], rtol=1e-5, atol=1e-4)
 
 
 def test_peak_loss_term_and_refusals(peak_run, tmp_path):
@@ -77,5 +80,6 @@ def test_peak_loss_term_and_refusals(peak_run, tmp_path):
     with pytest.raises(ValueError, match="'grf_max'"):
         train_grf(ds, tmp_path / "r", cfg, log=None)
     model, _ = load_checkpoint("quietwalk_warp/models/grf_pinn_c1_tau.pt")  # a shipped model without the head
-    with pytest.raises(ValueError, match="peak head"):
-        GRFPredictor(model, output="peak")
+    for output in ("peak", "both"):
+        with pytest.raises(ValueError, match="peak head"):
+            GRFPredictor(model, output=output)

@@ -98,7 +98,7 @@ def test_predictor_fed_impact_reward_ignores_the_true_grf():
     # a provider that does not say what it estimates gets no like-for-like truth
     assert float(env._log["Metrics/impact_f2_true_like"]) == 0.0
     # one that estimates the step mean is compared with the true step mean, inside the same touchdown scope
-    from quietwalk_warp.grf.predictor import with_estimates
+    from quietwalk_warp.grf.critic import with_estimates
 
     env.grf_provider = with_estimates(lambda e: forces, "grf_mean")
     env.cfg.rewards.impact_scope = "touchdown"
@@ -302,7 +302,7 @@ def test_train_feeds_the_predictors_peak_where_it_has_the_head(tmp_path, capsys)
 
 
 def test_pessimistic_critic_is_the_members_mean_plus_kappa_std():
-    from quietwalk_warp.grf.predictor import pessimistic_provider
+    from quietwalk_warp.grf.critic import pessimistic_provider
 
     a, b, c = (torch.tensor([[300.0, 100.0]]), torch.tensor([[500.0, 100.0]]), torch.tensor([[400.0, 100.0]]))
     critic = pessimistic_provider([lambda e: a, lambda e: b, lambda e: c], kappa=2.0)
@@ -310,7 +310,7 @@ def test_pessimistic_critic_is_the_members_mean_plus_kappa_std():
     torch.testing.assert_close(critic(None), torch.tensor([[600.0, 100.0]]))
     torch.testing.assert_close(pessimistic_provider([lambda e: a, lambda e: b], kappa=0.0)(None), (a + b) / 2)
     # members that estimate the same truth make a critic of that truth; mixed or unknown: none claimed
-    from quietwalk_warp.grf.predictor import with_estimates
+    from quietwalk_warp.grf.critic import with_estimates
 
     peaks = [with_estimates(lambda e: a, "grf_max"), with_estimates(lambda e: b, "grf_max")]
     assert pessimistic_provider(peaks).estimates == "grf_max"
@@ -326,7 +326,7 @@ def test_momentum_floor_raises_an_under_reading_critic_to_the_imu_total():
 
     import numpy as np
 
-    from quietwalk_warp.grf.predictor import momentum_floor_provider, with_estimates
+    from quietwalk_warp.grf.critic import momentum_floor_provider, with_estimates
 
     # two worlds at rest (pelvis upright: specific force +g), 30 / 31 kg: the floor is 30 kg x 9.81 = 294.3 N
     env = SimpleNamespace(sim=SimpleNamespace(world_mass=np.array([30.0, 31.0])),
@@ -353,7 +353,7 @@ def test_peak_floor_keeps_each_foot_at_least_its_floored_step_mean():
 
     import numpy as np
 
-    from quietwalk_warp.grf.predictor import peak_floor_provider, with_estimates
+    from quietwalk_warp.grf.critic import HEADS, peak_floor_provider, with_estimates
 
     env = SimpleNamespace(sim=SimpleNamespace(world_mass=np.array([30.0, 30.0])),
                           imu_acc=torch.tensor([[0.0, 0.0, 9.81]] * 2),
@@ -364,15 +364,48 @@ def test_peak_floor_keeps_each_foot_at_least_its_floored_step_mean():
     # world 1: a landing spike above every mean: passed unchanged
     peak = torch.tensor([[20.0, 5.0], [700.0, 40.0]])
     mean = torch.tensor([[100.0, 0.0], [250.0, 60.0]])  # world 0 under-reads: floored to its split of 294.3 N
-    critic = peak_floor_provider(with_estimates(lambda e: peak, "grf_max"), with_estimates(lambda e: mean, "grf_mean"))
+    critic = peak_floor_provider(with_estimates(lambda e: torch.stack([mean, peak], -1), HEADS))
     assert critic.estimates == "grf_max"
     out = critic(env)
     split = torch.tensor([101.0, 1.0]) / 102.0 * total
     torch.testing.assert_close(out[0], torch.maximum(peak[0], split))
     torch.testing.assert_close(out[1], torch.tensor([700.0, 60.0]))
     assert (out >= peak).all() and torch.isfinite(out).all()
-    with pytest.raises(ValueError, match="expected 'grf_max'"):
-        peak_floor_provider(with_estimates(lambda e: mean, "grf_mean"), with_estimates(lambda e: mean, "grf_mean"))
+    with pytest.raises(ValueError, match="expected a two-head provider"):
+        peak_floor_provider(with_estimates(lambda e: peak, "grf_max"))
+
+
+@pytest.mark.slow
+def test_a_two_head_critic_runs_each_model_once_a_step(monkeypatch):
+    """The floored peak critic ``train --grf-output peak --grf-imu-floor`` builds reads both heads of one forward:
+    the same forces as the peak head floored at the separately run, floored mean head, at one model pass a call."""
+    from quietwalk_warp.envs.config import g1_stand
+    from quietwalk_warp.envs.g1 import G1Env
+    from quietwalk_warp.grf.critic import build_critic, momentum_floor_provider
+    from quietwalk_warp.grf.model import GRFPINN
+    from quietwalk_warp.grf.predictor import GRFPredictor
+    from quietwalk_warp.grf.train import load_checkpoint
+    from quietwalk_warp.models import grf_model_path
+
+    critic, record = build_critic(["c1_imu"], "cpu", output="peak", imu_floor=True)
+    assert record["output"] == "peak" and record["imu_floor"] and "floored" in record["how"]
+    assert critic.estimates == "grf_max"
+    env = G1Env(g1_stand(num_envs=2, device="cpu"))
+    env.reset()
+    for _ in range(3):
+        env.step(torch.zeros(2, env.num_actions))
+    model = load_checkpoint(grf_model_path("c1_imu"), "cpu")[0]
+    peak = GRFPredictor(model, output="peak").grf_provider()(env).clone()
+    mean = momentum_floor_provider(GRFPredictor(model, output="mean").grf_provider())(env)
+    calls, forward = [], GRFPINN.forward
+
+    def counted(self, *args, **kwargs):
+        calls.append(1)
+        return forward(self, *args, **kwargs)
+
+    monkeypatch.setattr(GRFPINN, "forward", counted)
+    torch.testing.assert_close(critic(env), torch.maximum(peak, mean), rtol=1e-5, atol=1e-3)
+    assert len(calls) == 1
 
 
 def test_overshoot_critic_reads_the_peak_above_the_floored_step_mean():
@@ -380,7 +413,7 @@ def test_overshoot_critic_reads_the_peak_above_the_floored_step_mean():
 
     import numpy as np
 
-    from quietwalk_warp.grf.predictor import overshoot_provider, with_estimates
+    from quietwalk_warp.grf.critic import HEADS, overshoot_provider, with_estimates
 
     env = SimpleNamespace(sim=SimpleNamespace(world_mass=np.array([30.0, 30.0])),
                           imu_acc=torch.tensor([[0.0, 0.0, 9.81]] * 2),
@@ -391,25 +424,24 @@ def test_overshoot_critic_reads_the_peak_above_the_floored_step_mean():
     # left (its step mean under-reads the body weight: floored), the right's peak below its mean reads 0
     peak = torch.tensor([[300.0, 0.0], [500.0, 50.0]])
     mean = torch.tensor([[295.0, 0.0], [60.0, 80.0]])  # world 0 carries its weight: unfloored
-    critic = overshoot_provider(with_estimates(lambda e: peak, "grf_max"), with_estimates(lambda e: mean, "grf_mean"))
+    heads = with_estimates(lambda e: torch.stack([mean, peak], -1), HEADS)
+    critic = overshoot_provider(heads)
     assert critic.estimates == "grf_overshoot"
     out = critic(env)
     floored = torch.tensor([61.0, 81.0]) / 142.0 * total  # world 1's mean scaled to the IMU total, its split kept
     torch.testing.assert_close(out[0], torch.tensor([5.0, 0.0]))
     torch.testing.assert_close(out[1], (peak[1] - floored).clamp_min(0.0))
     assert float(out[1, 1]) == 0.0 and (out >= 0).all()
-    raw = overshoot_provider(lambda e: peak, lambda e: mean, imu_floor=False)(env)  # no floor: peak - mean
+    raw = overshoot_provider(heads, imu_floor=False)(env)  # no floor: peak - mean
     torch.testing.assert_close(raw, (peak - mean).clamp_min(0.0))
-    with pytest.raises(ValueError, match="expected 'grf_max'"):
-        overshoot_provider(with_estimates(lambda e: mean, "grf_mean"), with_estimates(lambda e: mean, "grf_mean"))
-    with pytest.raises(ValueError, match="expected 'grf_mean'"):
-        overshoot_provider(with_estimates(lambda e: peak, "grf_max"), with_estimates(lambda e: peak, "grf_max"))
+    with pytest.raises(ValueError, match="expected a two-head provider"):
+        overshoot_provider(with_estimates(lambda e: mean, "grf_mean"))
 
 
 def test_the_env_logs_an_overshoot_critic_against_the_true_overshoot():
     from quietwalk_warp.envs.config import g1_stand
     from quietwalk_warp.envs.g1 import G1Env
-    from quietwalk_warp.grf.predictor import with_estimates
+    from quietwalk_warp.grf.critic import with_estimates
 
     forces = torch.tensor([[30.0, 0.0], [0.0, 200.0]])
     env = G1Env(g1_stand(num_envs=2, device="cpu"), grf_provider=with_estimates(lambda e: forces, "grf_overshoot"))

@@ -22,7 +22,7 @@ import torch
 
 from quietwalk_warp.grf.data import load_dataset
 from quietwalk_warp.grf.evaluate import RATE_HZ, checkpoint_split_sessions, predict_windows
-from quietwalk_warp.grf.predictor import foot_split, imu_total_force, momentum_floor
+from quietwalk_warp.grf.critic import foot_split, imu_total_force, momentum_floor
 from quietwalk_warp.grf.train import load_checkpoint
 from quietwalk_warp.grf.windows import WindowSet
 from quietwalk_warp.models import grf_model_path

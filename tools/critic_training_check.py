@@ -19,15 +19,14 @@ import argparse
 import json
 import sys
 from collections import defaultdict
-from types import SimpleNamespace
 
 import torch
 
 from quietwalk_warp.envs.g1 import G1Env
 from quietwalk_warp.eval.collect import exploring
 from quietwalk_warp.eval.rollout import rollout
+from quietwalk_warp.grf.critic import build_critic
 from quietwalk_warp.policies import load_policy
-from quietwalk_warp.rl.commands import _grf_provider
 
 
 def buckets(env: G1Env, since_reset: torch.Tensor, truth: torch.Tensor) -> dict[str, list[str]]:
@@ -88,9 +87,7 @@ def main() -> None:
     cfg = load_policy(args.config_from).env_config()  # a copy of the run's env config
     cfg.num_envs, cfg.device, cfg.seed = args.num_envs, args.device, args.seed
     cfg.rewards.impact_alpha = max(cfg.rewards.impact_alpha, 1e-12)  # the term runs (its value is not used here)
-    critic, record = _grf_provider(SimpleNamespace(grf_predictor=args.grf_predictor, grf_output=args.grf_output,
-                                                   grf_imu_floor=args.grf_imu_floor, grf_kappa=1.0, grf_compile=False),
-                                   args.device)  # fmt: skip
+    critic, record = build_critic(args.grf_predictor, args.device, output=args.grf_output, imu_floor=args.grf_imu_floor)
     env = G1Env(cfg, grf_provider=critic)
     policy = load_policy(args.policy, args.device)
     if args.action_std > 0:  # PPO's exploration: the rollouts a training iteration prices

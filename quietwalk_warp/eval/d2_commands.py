@@ -107,7 +107,8 @@ def _run_critic(args) -> int:
 
 
 def _run_phases(args) -> int:
-    from ..grf.predictor import GRFPredictor, momentum_floor_provider, peak_floor_provider
+    from ..grf.critic import momentum_floor_provider, peak_floor_provider
+    from ..grf.predictor import GRFPredictor
     from ..models import grf_model_path
     from ..policies import load_policy
     from .cells import Cell, run_cells
@@ -115,10 +116,10 @@ def _run_phases(args) -> int:
 
     if args.trials < 1 or args.seconds <= args.settle:
         raise ValueError(f"--trials >= 1 and --seconds > --settle expected, got {args.trials}, {args.seconds}")
-    predictor = GRFPredictor.from_checkpoint(grf_model_path(args.grf_model), args.device, output=args.output)
-    mean_predictor = None
-    if args.imu_floor and args.output == "peak":  # the peak head floored at the same model's floored step mean
-        mean_predictor = GRFPredictor(predictor.model, output="mean")
+    # a floored peak critic reads both heads of the model in one forward (the peak floored at the floored step mean)
+    both = args.imu_floor and args.output == "peak"
+    predictor = GRFPredictor.from_checkpoint(grf_model_path(args.grf_model), args.device,
+                                             output="both" if both else args.output)  # fmt: skip
     truth = args.truth or ("peak" if args.output == "peak" else "mean")
     cells = [Cell(f"{fw}/{fl}", tuple(args.command), fw, fl) for fw in args.footwear for fl in args.floors]
     tables, landings, masses = {}, {}, {}
@@ -126,8 +127,7 @@ def _run_phases(args) -> int:
         policy = load_policy(path, args.device)
         critic = predictor.grf_provider()
         if args.imu_floor:  # the critic a --grf-imu-floor run was trained against
-            critic = (peak_floor_provider(critic, mean_predictor.grf_provider()) if mean_predictor is not None
-                      else momentum_floor_provider(critic))  # fmt: skip
+            critic = peak_floor_provider(critic) if both else momentum_floor_provider(critic)
         observer = CriticPhaseObserver(critic, truth=truth, skip_s=args.settle)
         run = run_cells(policy, cells, trials=args.trials, seconds=args.seconds, settle_s=args.settle,
                         device=args.device, seed=args.seed, observers=(observer,),

@@ -74,59 +74,6 @@ def _train(args) -> int:
         raise
 
 
-def _grf_provider(args, device: str):
-    """The frozen critic of the impact term: one predictor, or several as one pessimistic critic (their mean +
-    ``--grf-kappa`` x their std, ``grf.predictor.pessimistic_provider``), floored at the IMU's momentum balance with
-    ``--grf-imu-floor`` (``grf.predictor.momentum_floor_provider``; a peak critic: each foot at least its floored step
-    mean, ``grf.predictor.peak_floor_provider``); ``--grf-output overshoot``: the peak above the step mean
-    (``grf.predictor.overshoot_provider``). Returns (critic, its record for the run's checkpoints: the models'
-    paths and SHA-256, the head, the floor and kappa)."""
-    import hashlib
-
-    from ..grf.predictor import (GRFPredictor, momentum_floor_provider, overshoot_provider, peak_floor_provider,
-                                 pessimistic_provider)
-    from ..grf.train import load_checkpoint as load_grf_checkpoint
-    from ..models import grf_model_path
-
-    names = list(args.grf_predictor)
-    paths = [grf_model_path(name) for name in names]
-    models = [load_grf_checkpoint(path, device)[0] for path in paths]
-    # the oracle penalises the 500 Hz peak (grf_max): a model with the landing-peak head feeds its peak, so that
-    # D2 and D2-oracle differ in force sensing only; a step-mean model feeds the step mean (the paper's)
-    if args.grf_output in ("peak", "overshoot") and not all(m.config.peak_head for m in models):
-        raise ValueError(f"--grf-output {args.grf_output}: needs models with the landing-peak head "
-                         "(peak_head); "
-                         f"{' '.join(n for n, m in zip(names, models) if not m.config.peak_head)} has none")
-    outputs = {args.grf_output if args.grf_output != "auto" else ("peak" if m.config.peak_head else "mean")
-               for m in models}  # fmt: skip
-    if len(outputs) > 1:
-        raise ValueError(f"--grf-predictor {' '.join(names)}: some have the landing-peak head and some not; pass "
-                         "--grf-output mean (every model has the step mean)")  # fmt: skip
-    output = outputs.pop()
-    def head(out: str):  # the models' ``out`` force as one critic
-        providers = [GRFPredictor(m, compile=_grf_compile(args, device), output=out).grf_provider() for m in models]
-        return providers[0] if len(providers) == 1 else pessimistic_provider(providers, args.grf_kappa)
-
-    how = f"{names[0]}" if len(names) == 1 else f"{' + '.join(names)} (mean + {args.grf_kappa:g} std)"
-    floor = bool(getattr(args, "grf_imu_floor", False))
-    if output == "overshoot":  # the landing transient alone: the peak head above the step mean
-        critic = overshoot_provider(head("peak"), head("mean"), imu_floor=floor)
-        how += ", its peak above its step mean" + (" floored at the IMU's momentum balance" if floor else "")
-    elif floor and output == "mean":
-        critic = momentum_floor_provider(head("mean"))
-        how += ", floored at the IMU's momentum balance"
-    elif floor:  # the peak head, never below the same models' floored step mean (a foot's max >= its mean)
-        critic = peak_floor_provider(head("peak"), head("mean"))
-        how += ", each foot at least its step mean floored at the IMU's momentum balance"
-    else:
-        critic = head(output)
-    print(f"impact term fed by {how} ({output} force)", file=sys.stderr)  # stdout: --dry-run JSON
-    record = {"models": [str(p) for p in paths], "sha256": [hashlib.sha256(p.read_bytes()).hexdigest() for p in paths],
-              "output": output, "imu_floor": floor,
-              "kappa": args.grf_kappa if len(names) > 1 else None}  # fmt: skip
-    return critic, record
-
-
 def _train_in(args, run_dir: Path) -> int:
     from ..devices import resolve_device
     from ..io import finite_json
@@ -171,7 +118,12 @@ def _train_in(args, run_dir: Path) -> int:
                          "--grf-predictor (c1, c1_imu or a checkpoint), or use g1-quiet-oracle for the ground truth")
     grf_provider = critic_record = None
     if args.grf_predictor:
-        grf_provider, critic_record = _grf_provider(args, cfg.env.device)
+        from ..grf.critic import build_critic
+
+        grf_provider, critic_record = build_critic(args.grf_predictor, cfg.env.device, output=args.grf_output,
+                                                   imu_floor=bool(getattr(args, "grf_imu_floor", False)),
+                                                   kappa=args.grf_kappa, compile=_grf_compile(args, cfg.env.device))
+        print(f"impact term fed by {critic_record.pop('how')}", file=sys.stderr)  # stdout: --dry-run JSON
     if args.dry_run:
         from .distributed import rank_info
 
