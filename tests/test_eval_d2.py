@@ -353,3 +353,42 @@ def test_landing_impulse_per_speed_is_the_struck_mass_of_a_rigid_collision():
     assert landing_impulse_per_speed(g, z, dt).shape == (0,)
     with pytest.raises(ValueError, match="equal shapes"):
         landing_impulse_per_speed(g, z[:6], dt)
+
+
+def test_pick_over_training_seeds_needs_every_seed_and_ships_the_one_nearest_the_mean(tmp_path, capsys):
+    from quietwalk_warp.cli import main
+    from quietwalk_warp.eval.d2 import recipes_markdown
+
+    sweep = _sweep()
+    # d2_a1e-5 under two more training seeds: -29 % and -18 % (mean of the three -26.2 %: seed 2 is nearest);
+    # d2_a3e-6's second seed is louder than D1, so that recipe fails though its first seed alone passes
+    sweep["policies"]["d2_a1e-5_s2"] = _policy(2.0, 0.053)
+    sweep["policies"]["d2_a1e-5_s3"] = _policy(2.3, 0.055)
+    sweep["policies"]["d2_a3e-6_s2"] = _policy(2.9, 0.050)
+    alphas = {**ALPHAS, "d2_a1e-5_s2": 1e-5, "d2_a1e-5_s3": 1e-5, "d2_a3e-6_s2": 3e-6}
+    recipes = {"a1e-5": ["d2_a1e-5", "d2_a1e-5_s2", "d2_a1e-5_s3"], "a3e-6": ["d2_a3e-6", "d2_a3e-6_s2"]}
+    pick = pick_d2(sweep, d1="d1", alphas=alphas, recipes=recipes)
+    g = pick["recipes"]["a1e-5"]
+    assert g["impact_reduction"] == pytest.approx(np.mean([1 - 1.9 / 2.8, 1 - 2.0 / 2.8, 1 - 2.3 / 2.8]))
+    assert g["eligible"] and g["representative"] == "d2_a1e-5_s2" and g["tracking_ratio"] == pytest.approx(1.1)
+    bad = pick["recipes"]["a3e-6"]
+    assert not bad["eligible"] and bad["why_not"] == ["d2_a3e-6_s2: not quieter than D1 (peak_grf_max_bw)"]
+    assert pick["picked_recipe"] == "a1e-5" and pick["picked"] == "d2_a1e-5_s2" and pick["picked_alpha"] == 1e-5
+    assert pick["recipes"]["d2_a3e-5"]["members"] == ["d2_a3e-5"]  # a policy in no recipe: a recipe of one
+    assert "**D2: d2_a1e-5_s2**" in recipes_markdown(pick)
+    # one seed of a recipe past the tracking limit fails the whole recipe
+    sweep["policies"]["d2_a1e-5_s3"] = _policy(2.3, 0.060)
+    pick = pick_d2(sweep, d1="d1", alphas=alphas, recipes=recipes)
+    assert not pick["recipes"]["a1e-5"]["eligible"] and pick["picked"] is None
+    for bad_recipes, match in (({"x": ["nope"]}, "not a sweep policy"), ({"x": ["d2_a3e-6", "d2_a1e-5"]}, "alphas"),
+                               ({"x": ["d2_a3e-6"], "y": ["d2_a3e-6"]}, "in recipe")):  # fmt: skip
+        with pytest.raises(ValueError, match=match):
+            pick_d2(sweep, d1="d1", alphas=alphas, recipes=bad_recipes)
+    path = tmp_path / "e.json"
+    path.write_text(json.dumps(sweep))
+    args = ["d2", "pick", str(path), "--d1", "d1", "--sweep", *(f"{k}={v}" for k, v in alphas.items())]
+    assert main([*args, "--recipe", "a3e-6=d2_a3e-6,d2_a3e-6_s2", "--json", "-"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["picked_recipe"] == "d2_a1e-5" and out["picked"] == "d2_a1e-5"
+    assert main([*args, "--recipe", "a3e-6"]) == 2
+    assert "expected NAME=POLICY,POLICY" in capsys.readouterr().err

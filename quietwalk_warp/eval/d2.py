@@ -38,7 +38,10 @@ PICK_RULE = (
     "the one with the largest impact reduction against D1 (default: the peak true GRF per step at 500 Hz, "
     "peak_grf_max_bw); a tie goes to the smaller alpha. No eligible policy (or none quieter than D1): no D2. Given "
     "several evaluations (the same policies under other seeds), the numbers are their means and a candidate must be "
-    "quieter than D1 in every one of them: a reduction whose sign changes with the seed is evaluation noise."
+    "quieter than D1 in every one of them: a reduction whose sign changes with the seed is evaluation noise. Given "
+    "recipes (the same configuration under several training seeds), the rule picks a recipe: every one of its seeds "
+    "must pass, its reduction is their mean, and D2 is its seed nearest that mean (the recipe's representative, not "
+    "its luckiest seed); a policy in no recipe is a recipe of one seed."
 )
 
 
@@ -127,7 +130,8 @@ def _versus(row: dict, ref: dict, kind: str) -> tuple[float, float]:
 
 
 def pick_d2(result: dict | list[dict], *, d1: str, alphas: dict[str, float], footwear: str | None = "barefoot",
-            metric: str = "peak_grf_max_bw", max_tracking_ratio: float = MAX_TRACKING_RATIO) -> dict:  # fmt: skip
+            metric: str = "peak_grf_max_bw", max_tracking_ratio: float = MAX_TRACKING_RATIO,
+            recipes: dict[str, list[str]] | None = None) -> dict:  # fmt: skip
     """D2 from an alpha sweep by ``PICK_RULE``.
 
     Args:
@@ -136,11 +140,14 @@ def pick_d2(result: dict | list[dict], *, d1: str, alphas: dict[str, float], foo
             than D1 in every one).
         d1: D1's policy name in ``result``; alphas: {sweep policy name: its final alpha [1/N^2 per s]}.
         footwear: the cells judged (the issue's targets: barefoot on the four floors); metric: ``IMPACT_METRICS``.
+        recipes: {recipe name: its policies under other training seeds} (each named in ``alphas``, with one alpha);
+            the pick is then a recipe's (``pick_recipe``).
 
     Returns:
         {"rule", "metric", "footwear", "d1": row, "candidates": {name: row}, "picked": name or None,
         "picked_alpha"}; each candidate row adds ``alpha``, ``impact_reduction`` (fraction or dB, > 0 quieter),
-        ``tracking_ratio`` (its velocity error / D1's), ``eligible`` and ``why_not`` (the failed conditions).
+        ``tracking_ratio`` (its velocity error / D1's), ``eligible`` and ``why_not`` (the failed conditions); with
+        ``recipes``, also "recipes": {name: ``pick_recipe``'s row} and "picked_recipe".
     """
     if not alphas:
         raise ValueError("alphas: name at least one sweep policy (NAME=ALPHA)")
@@ -173,11 +180,70 @@ def pick_d2(result: dict | list[dict], *, d1: str, alphas: dict[str, float], foo
             why.append("gait out of range: " + "; ".join(row["gait_failed"]))
         rows[name] = {"alpha": float(alpha), **row, "impact_reduction": reduction, "tracking_ratio": ratio,
                       "eligible": not why, "why_not": why}  # fmt: skip
-    eligible = [n for n, r in rows.items() if r["eligible"]]
-    picked = min(eligible, key=lambda n: (-rows[n]["impact_reduction"], rows[n]["alpha"])) if eligible else None
-    return {"rule": PICK_RULE, "metric": metric, "footwear": footwear, "d1": {"name": d1, **base},
-            "candidates": rows, "picked": picked, "evaluations": len(results),
-            "picked_alpha": rows[picked]["alpha"] if picked else None}  # fmt: skip
+    out = {"rule": PICK_RULE, "metric": metric, "footwear": footwear, "d1": {"name": d1, **base}, "candidates": rows,
+           "evaluations": len(results)}  # fmt: skip
+    if recipes:
+        groups = recipe_rows(rows, recipes)
+        eligible = [n for n, g in groups.items() if g["eligible"]]
+        best = min(eligible, key=lambda n: (-groups[n]["impact_reduction"], groups[n]["alpha"])) if eligible else None
+        picked = groups[best]["representative"] if best else None
+        out.update(recipes=groups, picked_recipe=best)
+    else:
+        eligible = [n for n, r in rows.items() if r["eligible"]]
+        picked = min(eligible, key=lambda n: (-rows[n]["impact_reduction"], rows[n]["alpha"])) if eligible else None
+    return {**out, "picked": picked, "picked_alpha": rows[picked]["alpha"] if picked else None}
+
+
+def recipe_rows(rows: dict[str, dict], recipes: dict[str, list[str]]) -> dict[str, dict]:
+    """``pick_d2``'s candidate rows grouped by recipe (the same configuration under several training seeds; a policy
+    in no recipe is one of its own): {recipe: {"members", "alpha", "impact_reduction" (the members' mean),
+    "reduction_per_seed", "tracking_ratio" (the worst member's), "eligible" (every member), "why_not" (each failing
+    member's reasons), "representative" (the member whose reduction is nearest the mean)}}.
+
+    Raises:
+        ValueError: a member not among the candidates, one in two recipes, or a recipe whose members differ in alpha.
+    """
+    groups, seen = {}, {}
+    for name, members in recipes.items():
+        if not members:
+            raise ValueError(f"recipe {name!r}: no policies")
+        for m in members:
+            if m not in rows:
+                raise ValueError(f"recipe {name!r}: {m!r} is not a sweep policy (sweep: {sorted(rows)})")
+            if m in seen:
+                raise ValueError(f"recipe {name!r}: {m!r} is in recipe {seen[m]!r} too")
+            seen[m] = name
+        alphas = {rows[m]["alpha"] for m in members}
+        if len(alphas) > 1:
+            raise ValueError(f"recipe {name!r}: its policies have different alphas {sorted(alphas)}")
+        groups[name] = list(members)
+    for name in rows:
+        if name not in seen:
+            groups[name] = [name]
+    out = {}
+    for name, members in groups.items():
+        each = [rows[m]["impact_reduction"] for m in members]
+        mean = float(np.mean(each))
+        why = [f"{m}: {w}" for m in members for w in rows[m]["why_not"]] if len(members) > 1 else rows[members[0]]["why_not"]
+        out[name] = {"members": members, "alpha": rows[members[0]]["alpha"], "impact_reduction": mean,
+                     "reduction_per_seed": each, "tracking_ratio": max(rows[m]["tracking_ratio"] for m in members),
+                     "eligible": all(rows[m]["eligible"] for m in members), "why_not": why,
+                     "representative": min(members, key=lambda m: abs(rows[m]["impact_reduction"] - mean))}  # fmt: skip
+    return out
+
+
+def recipes_markdown(pick: dict) -> str:
+    """``pick_d2``'s recipes as a Markdown table (one row per recipe, its seeds' reductions beside the mean)."""
+    unit = "dB" if IMPACT_METRICS[pick["metric"]] == "db" else "%"
+    scale = 100 if unit == "%" else 1
+    lines = [f"| recipe | seeds | alpha | reduction [{unit}], mean (per seed) | worst x D1 | picked |",
+             "|---|---|---|---|---|---|"]
+    for name, g in sorted(pick.get("recipes", {}).items(), key=lambda kv: kv[1]["alpha"]):
+        per = " / ".join(f"{e * scale:.1f}" for e in g["reduction_per_seed"])
+        mark = f"**D2: {g['representative']}**" if name == pick.get("picked_recipe") else "; ".join(g["why_not"])
+        lines.append(f"| {name} | {len(g['members'])} | {g['alpha']:g} | {g['impact_reduction'] * scale:.1f} ({per}) | "
+                     f"{g['tracking_ratio']:.2f} | {mark} |")  # fmt: skip
+    return "\n".join(lines) + "\n"
 
 
 def sweep_markdown(pick: dict) -> str:

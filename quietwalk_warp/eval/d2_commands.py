@@ -20,6 +20,7 @@ from .d2 import (
     load_history,
     pick_d2,
     pool_evaluations,
+    recipes_markdown,
     sweep_markdown,
 )
 
@@ -32,6 +33,19 @@ def _sweep_arg(items: list[str]) -> dict[str, float]:
         if not sep or not name:
             raise ValueError(f"--sweep {item!r}: expected NAME=ALPHA (the policy's name in the evaluation)")
         out[name] = float(value)
+    return out
+
+
+def _recipe_arg(items: list[str]) -> dict[str, list[str]]:
+    out = {}
+    for item in items:
+        name, sep, members = item.partition("=")
+        policies = [m for m in members.split(",") if m]
+        if not sep or not name or not policies:
+            raise ValueError(f"--recipe {item!r}: expected NAME=POLICY,POLICY (the seeds' names in the evaluation)")
+        if name in out:
+            raise ValueError(f"--recipe {name!r}: named twice")
+        out[name] = policies
     return out
 
 
@@ -60,7 +74,7 @@ def _run_pick(args) -> int:
     alphas = _sweep_arg(args.sweep)
     footwear = None if args.footwear == "all" else args.footwear
     pick = pick_d2(results, d1=args.d1, alphas=alphas, footwear=footwear, metric=args.metric,
-                   max_tracking_ratio=args.max_tracking_ratio)  # fmt: skip
+                   max_tracking_ratio=args.max_tracking_ratio, recipes=_recipe_arg(args.recipe))  # fmt: skip
     pick["evaluation_files"] = list(args.eval_json)
     result = pool_evaluations(results)
     if args.figure:
@@ -70,7 +84,8 @@ def _run_pick(args) -> int:
         pick["figure"] = [str(p) for p in alpha_tradeoff(result, {args.d1: 0.0, **alphas}, args.figure,
                                                           footwear=footwear or "barefoot", controls=tuple(args.controls),
                                                           excluded=excluded)]  # fmt: skip
-    text = sweep_markdown(pick) + f"\nD2: {pick['picked'] or 'none eligible'}"
+    text = sweep_markdown(pick) + (("\n" + recipes_markdown(pick)) if args.recipe else "")
+    text += f"\nD2: {pick['picked'] or 'none eligible'}"
     if args.controls:
         pick["controls"] = against_controls(result, pick, list(args.controls))
         text += "\n\n" + controls_markdown(pick, pick["controls"])
@@ -159,6 +174,9 @@ def register(sub) -> None:
                         "--seed): pooled, and D2 must be quieter than D1 in each")  # fmt: skip
     q.add_argument("--d1", required=True, help="D1's policy name in the evaluation (its file stem)")
     q.add_argument("--sweep", nargs="+", required=True, metavar="NAME=ALPHA", help="each sweep policy and its alpha")
+    q.add_argument("--recipe", nargs="+", default=[], metavar="NAME=POLICY,POLICY",
+                   help="the sweep policies that are one configuration under other training seeds: the pick is then "
+                        "a recipe's, each of its seeds must pass, and D2 is its seed nearest the recipe's mean")
     q.add_argument("--metric", default="peak_grf_max_bw", choices=sorted(IMPACT_METRICS), help="impact measure")
     q.add_argument("--footwear", default="barefoot", help="cells judged ('all': every cell)")
     q.add_argument("--max-tracking-ratio", type=float, default=MAX_TRACKING_RATIO)
