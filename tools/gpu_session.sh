@@ -16,7 +16,8 @@
 # the last one `mkdir -p /root/.cache/warp && cat /tmp/wc/wc.part* | tar xJ -C /root/.cache/warp && touch
 # /root/.cache/warp/.seeded`), then .gpu/tlast (the last part + setup-device.sh). A staging call costs ~2.5 s.
 # PART_MB=8 bash ../shared/gpu/prepare.sh writes such parts directly (p1..pN; move the Warp cache out of the last and
-# split it as above); with the tree at ~55 MiB an 8 MB part leaves under 1 MiB: go to PART_MB=7 as the tree grows. The machine's copy of .git can keep an older HEAD
+# split it as above); with the tree at ~60 MiB (D2 round 8's critic and policies) only PART_MB=4 parts fit beside it
+# (~25 staging calls), or carry a part beside the 5.5 MB Warp-cache half. The machine's copy of .git can keep an older HEAD
 # under the current files: start a command with QUIETWALK_GIT_REVISION=<this checkout's HEAD> so that the
 # checkpoints record the revision that ran.
 # The staged Warp has no CPU kernel compiler: run CPU-side steps (export, CPU tests) on the developer machine.
