@@ -224,7 +224,9 @@ def recipe_rows(rows: dict[str, dict], recipes: dict[str, list[str]]) -> dict[st
     for name, members in groups.items():
         each = [rows[m]["impact_reduction"] for m in members]
         mean = float(np.mean(each))
-        why = [f"{m}: {w}" for m in members for w in rows[m]["why_not"]] if len(members) > 1 else rows[members[0]]["why_not"]
+        why = list(rows[members[0]]["why_not"])
+        if len(members) > 1:  # a recipe of several seeds names the seed behind each failed condition
+            why = [f"{m}: {w}" for m in members for w in rows[m]["why_not"]]
         out[name] = {"members": members, "alpha": rows[members[0]]["alpha"], "impact_reduction": mean,
                      "reduction_per_seed": each, "tracking_ratio": max(rows[m]["tracking_ratio"] for m in members),
                      "eligible": all(rows[m]["eligible"] for m in members), "why_not": why,

@@ -37,9 +37,10 @@ def with_estimates(provider: Callable, estimates: str) -> Callable:
 
 def pessimistic_provider(providers: Sequence[Callable], kappa: float = 1.0) -> Callable:
     """One critic from several frozen ones: ``env -> mean + kappa * std`` over the members' forces (N, 2) [N], or
-    two-head readings (N, 2, 2) head by head (the unbiased std over M >= 2 members). A policy that finds states where one member under-predicts meets the others'
-    disagreement there, which the penalty then prices (an upper confidence bound on the force, the pessimism of
-    model-based RL against model exploitation); ``kappa`` = 0 is the plain ensemble mean.
+    two-head readings (N, 2, 2) head by head (the unbiased std over M >= 2 members). A policy that finds states
+    where one member under-predicts meets the others' disagreement there, which the penalty then prices (an upper
+    confidence bound on the force, the pessimism of model-based RL against model exploitation); ``kappa`` = 0 is the
+    plain ensemble mean.
 
     Raises:
         ValueError: fewer than two members, or ``kappa`` negative or not finite.
