@@ -321,6 +321,7 @@ def test_g1_live_viewer_from_an_env(rollout):
             env.body_poses.copy_(torch.as_tensor(rollout["body_q"][t]))
             assert live.update()
             time.sleep(0.2)  # let the sender thread catch up (newest frame wins otherwise)
+        assert live.flush()  # the socket is the sender thread's until it is idle
         cmds = read_static_page(live.viewer.visualizer.window.get_scene())
         moved = [c for c in cmds if c["type"] == "set_transform" and c["path"] == "/world/g1/robot/pelvis/0"]
         np.testing.assert_allclose(np.array(moved[-1]["matrix"]).reshape(4, 4).T[:3, 3],

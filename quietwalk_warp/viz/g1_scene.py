@@ -317,7 +317,7 @@ class G1LiveViewer:
                              cfg=self.cfg, mjcf=str(env.cfg.mjcf) if env.cfg.mjcf else None)  # fmt: skip
         self.scene.camera()
         self._t, self._last, self.error = 0.0, -math.inf, None
-        self._pending, self._cond, self._stop = None, threading.Condition(), False
+        self._pending, self._cond, self._stop, self._drawing = None, threading.Condition(), False, False
         self._thread = threading.Thread(target=self._run, name="meshcat-live", daemon=True) if threaded else None
         if self._thread is not None:
             self._thread.start()
@@ -362,13 +362,27 @@ class G1LiveViewer:
                     self._cond.wait()
                 if self._stop:
                     return
-                frame, self._pending = self._pending, None
+                frame, self._pending, self._drawing = self._pending, None, True
             try:
                 self._draw(frame)
             except Exception as exc:  # the server went away: stop drawing, keep the rollout going
                 self.error = exc
                 warnings.warn(f"meshcat live viewer stopped: {exc}", stacklevel=1)
                 return
+            finally:
+                with self._cond:
+                    self._drawing = False
+                    self._cond.notify_all()
+
+    def flush(self, timeout: float = 10.0) -> bool:
+        """Wait until the sender thread has drawn every queued frame (at most ``timeout`` [s]); returns whether it
+        has. The meshcat socket is not thread-safe: read the scene back (``viewer.visualizer.window.get_scene()``)
+        only after this."""
+        if self._thread is None:
+            return True
+        with self._cond:
+            return self._cond.wait_for(lambda: (self._pending is None and not self._drawing) or self._stop
+                                       or self.error is not None or not self._thread.is_alive(), timeout)
 
     def close(self) -> None:
         """Stop the sender thread and the meshcat server."""
