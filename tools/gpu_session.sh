@@ -204,16 +204,18 @@ PY
       --config /tmp/data/c1_imu_config.json --epochs ${EXPLORE_EPOCHS:-40} --batch-size 1024 --steps-per-epoch 100 \
       --lr 5e-4 --lr-decay-epochs ${EXPLORE_EPOCHS:-40} --device cuda:0 --no-tensorboard --out /tmp/qw/critic_explore 2>&1 | tail -12
     c=/tmp/qw/critic_explore
-    [ "$checks" = 1 ] && for s in 0 "$std"; do
-      OMP_NUM_THREADS=2 timeout 150 python tools/critic_training_check.py checkpoints/g1-flat/checkpoint.pt --config-from checkpoints/g1-quiet/checkpoint.pt \
-        --grf-predictor "$c/best.pt" --grf-output peak --grf-imu-floor --num-envs 64 --seconds 4 --device cuda:0 \
-        --action-std "$s" --json "$c/training_check_std$s.json" > "$c/training_check_std$s.log" 2>&1 &
-    done
-    [ "$checks" = 1 ] && OMP_NUM_THREADS=2 timeout 150 python -m quietwalk_warp.cli eval-grf "$c/best.pt" /tmp/data/grf_explore_*.h5 \
-      --split test --target grf --breakdown file --no-per-mode --json "$c/eval_test.json" > "$c/eval_test.log" 2>&1 &
-    wait
-    [ "$checks" = 1 ] && for s in 0 "$std"; do echo "== training check, action std $s"; grep -A1 "^all" "$c/training_check_std$s.log"; done
-    [ "$checks" = 1 ] && tail -12 "$c/eval_test.log"
+    if [ "$checks" = 1 ]; then
+      for s in 0 "$std"; do
+        OMP_NUM_THREADS=2 timeout 150 python tools/critic_training_check.py checkpoints/g1-flat/checkpoint.pt --config-from checkpoints/g1-quiet/checkpoint.pt \
+          --grf-predictor "$c/best.pt" --grf-output peak --grf-imu-floor --num-envs 64 --seconds 4 --device cuda:0 \
+          --action-std "$s" --json "$c/training_check_std$s.json" > "$c/training_check_std$s.log" 2>&1 &
+      done
+      OMP_NUM_THREADS=2 timeout 150 python -m quietwalk_warp.cli eval-grf "$c/best.pt" /tmp/data/grf_explore_*.h5 \
+        --split test --target grf --breakdown file --no-per-mode --json "$c/eval_test.json" > "$c/eval_test.log" 2>&1 &
+      wait
+      for s in 0 "$std"; do echo "== training check, action std $s"; grep -A1 "^all" "$c/training_check_std$s.log"; done
+      tail -12 "$c/eval_test.log"
+    fi
     cp /tmp/qw/explore/*.log "$c/" && tar cf "$OUT/critic_explore.tar" -C /tmp/qw critic_explore
     ;;
   grfab)
